@@ -1,0 +1,5 @@
+import sys
+
+from cchsal.cli import main
+
+sys.exit(main())

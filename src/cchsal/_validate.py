@@ -1,0 +1,106 @@
+"""Input checks shared by every public function: one place, one wording.
+
+Each check raises ``ValueError`` for a bad value or shape and ``TypeError`` for a
+wrong type, and its message names the argument, what was expected and what came.
+"""
+
+from __future__ import annotations
+
+import numbers
+
+import numpy as np
+
+
+def as_points(points, name: str = "points", *, min_count: int = 1) -> np.ndarray:
+    """Return ``points`` as a C-contiguous ``(n, 3)`` float64 array with finite values."""
+    try:
+        arr = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be an (n, 3) array of numbers; got {type(points).__name__}") from exc
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3); got {arr.shape}")
+    if arr.shape[0] < min_count:
+        raise ValueError(f"{name} must hold at least {min_count} point(s); got {arr.shape[0]}")
+    if not np.isfinite(arr).all():
+        bad = int((~np.isfinite(arr)).any(axis=1).sum())
+        raise ValueError(f"{name} has {bad} point(s) with NaN or infinite coordinates")
+    return np.ascontiguousarray(arr)
+
+
+def as_faces(faces, n_points: int, name: str = "faces") -> np.ndarray:
+    """Return ``faces`` as an ``(f, 3)`` int64 array whose indices are in ``[0, n_points)``."""
+    arr = np.asarray(faces)
+    if arr.size == 0:
+        arr = arr.reshape(0, 3)
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (f, 3); got {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        if arr.dtype.kind == "f" and np.all(np.isfinite(arr)) and np.all(arr == np.round(arr)):
+            arr = arr.astype(np.int64)
+        else:
+            raise TypeError(f"{name} must hold integer vertex indices; got dtype {arr.dtype}")
+    arr = np.ascontiguousarray(arr, dtype=np.int64)
+    if arr.size and (arr.min() < 0 or arr.max() >= n_points):
+        raise ValueError(
+            f"{name} index vertices in [0, {n_points}); got indices from {arr.min()} to {arr.max()}"
+        )
+    return arr
+
+
+def as_values(values, n: int, name: str) -> np.ndarray:
+    """Return a per-point ``(n,)`` float64 array with finite values."""
+    try:
+        arr = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be an (n,) array of numbers; got {type(values).__name__}") from exc
+    if arr.ndim != 1 or arr.shape[0] != n:
+        raise ValueError(f"{name} must have shape ({n},), one value per point; got {arr.shape}")
+    if not np.isfinite(arr).all():
+        bad = int((~np.isfinite(arr)).sum())
+        raise ValueError(f"{name} has {bad} NaN or infinite value(s)")
+    return np.ascontiguousarray(arr)
+
+
+def positive(value, name: str, *, allow_none: bool = False) -> float | None:
+    """Return ``value`` as a float that is finite and > 0."""
+    if value is None and allow_none:
+        return None
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name} must be a positive number; got {type(value).__name__}")
+    value = float(value)
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a finite number > 0; got {value}")
+    return value
+
+
+def positive_int(value, name: str, *, minimum: int = 1) -> int:
+    """Return ``value`` as an int >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be an integer; got {type(value).__name__}")
+    value = int(value)
+    if value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}; got {value}")
+    return value
+
+
+def one_of(value, name: str, choices) -> str:
+    """Return ``value`` if it is one of ``choices``."""
+    if value not in choices:
+        raise ValueError(f"{name} must be one of {', '.join(map(repr, choices))}; got {value!r}")
+    return value
+
+
+def as_rng(rng) -> np.random.Generator:
+    """scikit-image's habit: ``rng`` may be an int seed, a Generator or None."""
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None or (isinstance(rng, numbers.Integral) and not isinstance(rng, bool)):
+        return np.random.default_rng(rng)
+    raise TypeError(f"rng must be an int seed, a numpy.random.Generator or None; got {type(rng).__name__}")
+
+
+def bbox_diagonal(points: np.ndarray) -> float:
+    """Length of the axis-aligned bounding-box diagonal (the paper's 'model diameter')."""
+    if len(points) == 0:
+        return 0.0
+    return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
