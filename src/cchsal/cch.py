@@ -1,0 +1,417 @@
+"""Curvature co-occurrence histogram (CCH) saliency, Wei et al., section II.
+
+Exactly SPEC.md section 1:
+
+* bins ``k = round((N**2 / 2) ** (2 / (log10(N) + 1)))`` (:func:`bins_for`);
+* quantization ``"uniform"`` over ``[gmin, gmax]`` (the paper's), or ``"clipped"``:
+  uniform between two percentiles of the curvature, values outside in the end bins;
+* ``H[m, n]`` counts ordered pairs ``(i, j)`` with ``|v_i - v_j| <= r`` (``i`` itself
+  included), ``b_i = m``, ``b_j = n`` (eq. 1);
+* ``P = H / sum(H)`` (eq. 2), ``T = 1 / count_nonzero(P)`` (eq. 4),
+  ``Pbar = T - P`` where ``0 < P <= T``, else 0 (eq. 3);
+* ``S_i = sum over j in B(i) of Pbar[b_i, b_j]`` (eq. 5).
+
+The paper computes eqs. 1 and 5 over all N**2 pairs. Here both are two passes over the
+neighbour pairs of :mod:`cchsal.neighbors`, never stored: O(neighbour pairs) time and
+O(N + T k**2) memory for T threads. Each thread fills a private histogram that is summed
+at the end; every S_i is summed by one thread in a fixed order, so H is identical and S
+is bit-identical whatever the number of threads.
+
+References
+----------
+N. Wei, K. Gao, R. Ji, P. Chen, "Surface Saliency Detection Based on Curvature
+Co-Occurrence Histograms", IEEE Access.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from cchsal._validate import as_points, as_values, bbox_diagonal, one_of, positive, positive_int
+from cchsal.defaults import CLIP_PERCENTILES, RADIUS_FRACTION
+from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, locality_order
+
+QUANTIZATIONS = ("uniform", "clipped")
+#: Centres per work item: small enough to balance two threads, large enough that the
+#: per-block buffers cost nothing.
+_BLOCK = 128
+
+
+def bins_for(n: int) -> int:
+    """Number of CCH bins for ``n`` points, the paper's ``k = (N²/2)^(2/(log10 N + 1))``.
+
+    Parameters
+    ----------
+    n : int
+        Number of points, >= 1.
+
+    Returns
+    -------
+    k : int
+        Rounded to the nearest integer; at least 1. It tends to 10**4 as n grows.
+
+    Examples
+    --------
+    >>> bins_for(2904), bins_for(35947), bins_for(10**6)
+    (931, 1485, 2201)
+    """
+    n = positive_int(n, "n")
+    if n == 1:
+        return 1
+    k = (n * n / 2.0) ** (2.0 / (math.log10(n) + 1.0))
+    return max(1, int(round(k)))
+
+
+def default_radius(points) -> float:
+    """The paper's ball radius: 4 % of the bounding-box diagonal."""
+    return RADIUS_FRACTION * bbox_diagonal(np.asarray(points, dtype=np.float64))
+
+
+def quantize(curvature, bins: int, *, quantization: str = "uniform", clip_percentiles=CLIP_PERCENTILES):
+    """Bin index in ``[0, bins)`` of every curvature value.
+
+    Parameters
+    ----------
+    curvature : (n,) float
+        Finite values.
+    bins : int
+        Number of bins k.
+    quantization : {"uniform", "clipped"}
+        ``"uniform"`` (the paper's): ``b = min(floor((g - gmin) / (gmax - gmin) * k), k - 1)``,
+        all points in bin 0 when ``gmax == gmin``. ``"clipped"``: the same between the
+        ``clip_percentiles`` of ``curvature``, values outside clamped to the end bins.
+    clip_percentiles : (2,) float
+        Lower and upper percentile for ``"clipped"``, 0 <= lo < hi <= 100.
+
+    Returns
+    -------
+    point_bins : (n,) int64
+    """
+    g = np.asarray(curvature, dtype=np.float64)
+    if g.ndim != 1:
+        raise ValueError(f"curvature must have shape (n,); got {g.shape}")
+    if not np.isfinite(g).all():
+        raise ValueError(f"curvature has {int((~np.isfinite(g)).sum())} NaN or infinite value(s)")
+    bins = positive_int(bins, "bins")
+    one_of(quantization, "quantization", QUANTIZATIONS)
+    if g.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if quantization == "uniform":
+        lo, hi = float(g.min()), float(g.max())
+    else:
+        p_lo, p_hi = _check_percentiles(clip_percentiles)
+        lo, hi = (float(v) for v in np.percentile(g, [p_lo, p_hi]))
+    if not hi > lo:
+        return np.zeros(g.shape[0], dtype=np.int64)
+    scaled = np.floor((g - lo) / (hi - lo) * bins)
+    return np.clip(scaled, 0, bins - 1).astype(np.int64)
+
+
+def _check_percentiles(clip_percentiles):
+    try:
+        p_lo, p_hi = (float(v) for v in clip_percentiles)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"clip_percentiles must be two numbers (lo, hi); got {clip_percentiles!r}") from exc
+    if not (0.0 <= p_lo < p_hi <= 100.0):
+        raise ValueError(f"clip_percentiles must satisfy 0 <= lo < hi <= 100; got ({p_lo}, {p_hi})")
+    return p_lo, p_hi
+
+
+@njit(parallel=True, cache=True)
+def _histogram_kernel(
+    cx, cy, cz, cbins, radius, k,
+    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
+    nbins, max_ranges, n_threads,
+):
+    n = cx.shape[0]
+    partial = np.zeros((n_threads, k, k), dtype=np.int64)
+    r2 = radius * radius
+    n_blocks = (n + _BLOCK - 1) // _BLOCK
+    for b in prange(n_blocks):
+        lo_buf = np.empty(max_ranges, dtype=np.int64)
+        hi_buf = np.empty(max_ranges, dtype=np.int64)
+        h = partial[numba.get_thread_id()]
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            px = cx[i]
+            py = cy[i]
+            pz = cz[i]
+            row = h[cbins[i]]
+            n_ranges = candidate_ranges(
+                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
+                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
+            )
+            for t in range(n_ranges):
+                for j in range(lo_buf[t], hi_buf[t]):
+                    dx = xs[j] - px
+                    dy = ys[j] - py
+                    dz = zs[j] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        row[nbins[j]] += 1
+    total = np.zeros((k, k), dtype=np.int64)
+    for m in prange(k):
+        for t in range(n_threads):
+            for c in range(k):
+                total[m, c] += partial[t, m, c]
+    return total
+
+
+@njit(parallel=True, cache=True)
+def _saliency_kernel(
+    cx, cy, cz, cbins, radius, pbar,
+    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
+    nbins, max_ranges,
+):
+    n = cx.shape[0]
+    out = np.zeros(n, dtype=np.float64)
+    r2 = radius * radius
+    n_blocks = (n + _BLOCK - 1) // _BLOCK
+    for b in prange(n_blocks):
+        lo_buf = np.empty(max_ranges, dtype=np.int64)
+        hi_buf = np.empty(max_ranges, dtype=np.int64)
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            px = cx[i]
+            py = cy[i]
+            pz = cz[i]
+            prow = pbar[cbins[i]]
+            n_ranges = candidate_ranges(
+                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
+                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
+            )
+            s = 0.0
+            for t in range(n_ranges):
+                for j in range(lo_buf[t], hi_buf[t]):
+                    dx = xs[j] - px
+                    dy = ys[j] - py
+                    dz = zs[j] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        s += prow[nbins[j]]
+            out[i] = s
+    return out
+
+
+def _split(points):
+    return (
+        np.ascontiguousarray(points[:, 0]),
+        np.ascontiguousarray(points[:, 1]),
+        np.ascontiguousarray(points[:, 2]),
+    )
+
+
+def partial_histogram(centres, centre_bins, grid: RadiusGrid, neighbor_bins, bins: int, *, radius=None):
+    """Eq. 1 restricted to some centres: ``H[b_i, b_j]`` over ``i`` in centres, ``j`` in the grid.
+
+    This is the tile-ready kernel: summing the partial histograms of disjoint sets of
+    centres, each run against its points plus a halo of ``radius``, gives the full H.
+
+    Parameters
+    ----------
+    centres : (c, 3) float
+    centre_bins : (c,) int
+        Bin of each centre, in ``[0, bins)``.
+    grid : RadiusGrid
+        Grid of the neighbour points (see :func:`cchsal.neighbors.build_grid`).
+    neighbor_bins : (m,) int
+        Bin of each neighbour point, in the grid's input order.
+    bins : int
+    radius : float, optional
+        Defaults to the grid's radius.
+
+    Returns
+    -------
+    H : (bins, bins) int64
+    """
+    centres = as_points(centres, "centres", min_count=0)
+    radius = grid.radius if radius is None else positive(radius, "radius")
+    cb = _as_bins(centre_bins, centres.shape[0], bins, "centre_bins")
+    nb = _as_bins(neighbor_bins, grid.n_points, bins, "neighbor_bins")[grid.order]
+    order = locality_order(grid, centres)
+    cx, cy, cz = _split(centres[order])
+    return _histogram_kernel(
+        cx, cy, cz, cb[order], radius, bins, *grid.arrays(), nb, grid.max_ranges(),
+        numba.get_num_threads(),
+    )
+
+
+def partial_saliency(centres, centre_bins, grid: RadiusGrid, neighbor_bins, pbar, *, radius=None):
+    """Eq. 5 for some centres against the neighbour points of ``grid``.
+
+    Parameters
+    ----------
+    centres : (c, 3) float
+    centre_bins : (c,) int
+    grid : RadiusGrid
+    neighbor_bins : (m,) int
+        In the grid's input order.
+    pbar : (k, k) float
+        The inverted PMF of eq. 3 (:func:`inverted_pmf`).
+    radius : float, optional
+        Defaults to the grid's radius.
+
+    Returns
+    -------
+    saliency : (c,) float64
+    """
+    centres = as_points(centres, "centres", min_count=0)
+    radius = grid.radius if radius is None else positive(radius, "radius")
+    pbar = np.ascontiguousarray(pbar, dtype=np.float64)
+    if pbar.ndim != 2 or pbar.shape[0] != pbar.shape[1]:
+        raise ValueError(f"pbar must be a square (k, k) array; got {pbar.shape}")
+    k = pbar.shape[0]
+    cb = _as_bins(centre_bins, centres.shape[0], k, "centre_bins")
+    nb = _as_bins(neighbor_bins, grid.n_points, k, "neighbor_bins")[grid.order]
+    order = locality_order(grid, centres)
+    cx, cy, cz = _split(centres[order])
+    s = _saliency_kernel(cx, cy, cz, cb[order], radius, pbar, *grid.arrays(), nb, grid.max_ranges())
+    out = np.empty_like(s)
+    out[order] = s
+    return out
+
+
+def _as_bins(values, n, k, name):
+    arr = np.asarray(values)
+    if arr.shape != (n,):
+        raise ValueError(f"{name} must have shape ({n},); got {arr.shape}")
+    if arr.dtype.kind not in "iu":
+        raise TypeError(f"{name} must hold integer bin indices; got dtype {arr.dtype}")
+    if n and (arr.min() < 0 or arr.max() >= k):
+        raise ValueError(f"{name} must lie in [0, {k}); got {arr.min()}..{arr.max()}")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def inverted_pmf(histogram) -> np.ndarray:
+    """Eqs. 2–4: ``P = H / ΣH``, ``T = 1 / nnz(P)``, ``Pbar = T − P`` where ``0 < P <= T``.
+
+    Parameters
+    ----------
+    histogram : (k, k) array
+        A co-occurrence histogram with non-negative counts and a positive sum.
+
+    Returns
+    -------
+    pbar : (k, k) float64
+    """
+    h = np.asarray(histogram)
+    if h.ndim != 2 or h.shape[0] != h.shape[1]:
+        raise ValueError(f"histogram must be a square (k, k) array; got {h.shape}")
+    total = h.sum()
+    if not total > 0:
+        raise ValueError("histogram is empty (its sum is 0): no neighbour pairs were counted")
+    p = h / float(total)
+    threshold = 1.0 / np.count_nonzero(p)
+    return np.where((p > 0) & (p <= threshold), threshold - p, 0.0)
+
+
+def _prepare(points, curvature, radius, bins, quantization, clip_percentiles):
+    points = as_points(points)
+    curvature = as_values(curvature, points.shape[0], "curvature")
+    one_of(quantization, "quantization", QUANTIZATIONS)
+    if radius is None:
+        radius = default_radius(points)
+        if radius == 0.0:
+            raise ValueError(
+                "all points are equal, so the default radius (4 % of the bounding-box diagonal) is 0; "
+                "give radius explicitly"
+            )
+    radius = positive(radius, "radius")
+    bins = bins_for(points.shape[0]) if bins is None else positive_int(bins, "bins")
+    point_bins = quantize(curvature, bins, quantization=quantization, clip_percentiles=clip_percentiles)
+    return points, radius, bins, point_bins
+
+
+def cch_histogram(
+    points,
+    curvature,
+    *,
+    radius=None,
+    bins=None,
+    quantization: str = "uniform",
+    clip_percentiles=CLIP_PERCENTILES,
+):
+    """The curvature co-occurrence histogram H of eq. 1 and the bin of every point.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    curvature : (n,) float
+        Gaussian curvature per point (see :func:`cchsal.curvature.gaussian_curvature`).
+    radius : float, optional
+        Ball radius r; default 4 % of the bounding-box diagonal.
+    bins : int, optional
+        Number of bins k; default :func:`bins_for` ``(n)``.
+    quantization : {"uniform", "clipped"}
+        See :func:`quantize`. ``"uniform"`` is the paper's.
+    clip_percentiles : (2,) float
+        Percentiles bounding the ``"clipped"`` quantization.
+
+    Returns
+    -------
+    histogram : (k, k) int64
+        Symmetric; ``histogram.sum()`` is the number of ordered neighbour pairs, self
+        pairs included.
+    point_bins : (n,) int64
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pts = np.array([[0.0, 0, 0], [1, 0, 0], [5, 0, 0]])
+    >>> h, b = cch_histogram(pts, [0.0, 1.0, 1.0], radius=1.5, bins=2)
+    >>> h.tolist(), b.tolist()
+    ([[1, 1], [1, 2]], [0, 1, 1])
+    """
+    points, radius, bins, point_bins = _prepare(points, curvature, radius, bins, quantization, clip_percentiles)
+    grid = build_grid(points, radius)
+    return partial_histogram(points, point_bins, grid, point_bins, bins), point_bins
+
+
+def cch_saliency(
+    points,
+    curvature,
+    *,
+    radius=None,
+    bins=None,
+    quantization: str = "uniform",
+    clip_percentiles=CLIP_PERCENTILES,
+):
+    """CCH saliency of every point (eqs. 1–5).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    curvature : (n,) float
+        Gaussian curvature per point.
+    radius : float, optional
+        Ball radius r; default 4 % of the bounding-box diagonal.
+    bins : int, optional
+        Number of bins k; default :func:`bins_for` ``(n)``.
+    quantization : {"uniform", "clipped"}
+        See :func:`quantize`.
+    clip_percentiles : (2,) float
+        Percentiles bounding the ``"clipped"`` quantization.
+
+    Returns
+    -------
+    saliency : (n,) float64
+        Non-negative, in input order. Large where a point's curvature and its
+        neighbours' form rare pairs.
+
+    Notes
+    -----
+    Time O(neighbour pairs), memory O(n + T k²) for T threads; the result does not
+    depend on the number of threads.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> pts = np.array([[0.0, 0, 0], [1, 0, 0], [5, 0, 0]])
+    >>> cch_saliency(pts, [0.0, 1.0, 1.0], radius=1.5, bins=2).round(3).tolist()
+    [0.1, 0.05, 0.0]
+    """
+    points, radius, bins, point_bins = _prepare(points, curvature, radius, bins, quantization, clip_percentiles)
+    grid = build_grid(points, radius)
+    histogram = partial_histogram(points, point_bins, grid, point_bins, bins)
+    pbar = inverted_pmf(histogram)
+    return partial_saliency(points, point_bins, grid, point_bins, pbar)

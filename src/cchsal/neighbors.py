@@ -1,0 +1,338 @@
+"""Fixed-radius neighbour traversal: the one grid that every kernel in cchsal walks.
+
+The CCH histogram (eq. 1), the CCH saliency (eq. 5), Lee's Gaussian averages and the
+neighbour statistics all need, for each *centre* point, every *neighbour* point in the
+closed ball ``|c - q| <= r``. None of them needs the list of pairs, so nothing here stores
+it: a kernel asks :func:`candidate_ranges` for a handful of contiguous index ranges that
+hold every neighbour of one centre (and a few non-neighbours), tests the exact distance
+and accumulates what it needs. Memory stays O(N).
+
+Layout. The neighbour points are binned into square *rows* of side ``h = r / 2`` in the
+(y, z) plane and sorted by (row, x). For one centre, the rows whose (y, z) square comes
+within ``r`` of it are looked up, and inside each row the x-interval that the ball allows,
+given the row's (y, z) distance, is found by binary search. The candidates a kernel then
+visits are the points of those x-slabs: on a scanned surface about half of them are real
+neighbours, and they are contiguous in memory, which is what makes the inner loop fast.
+
+Centres and neighbours are separate arrays so that a tile of centres can be run against
+its own points plus a halo of width ``r`` (the out-of-core path) with the same kernels.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+from cchsal._validate import as_points, positive
+
+#: Rows per radius along y and z. 2 (h = r/2) measured fastest on bunny samples: 1 visits
+#: ~1.6x more candidates, 3 spends more time on row lookups than it saves.
+ROWS_PER_RADIUS = 2
+#: Upper bound on rows per axis, so that row keys fit comfortably in int64 even when the
+#: radius is tiny next to the cloud; coarser rows only add candidates, never lose any.
+_MAX_ROWS_PER_AXIS = 1 << 20
+#: Use a dense key -> row table when it costs at most this many entries per point.
+_DENSE_TABLE_FACTOR = 4
+#: Relative slack on the pruning bounds so that rounding in the row assignment never
+#: drops a true neighbour; the exact distance test in each kernel has the last word.
+_SLACK = 1e-9
+
+
+@dataclass(frozen=True)
+class RadiusGrid:
+    """Neighbour points sorted into (y, z) rows, ready for :func:`candidate_ranges`.
+
+    Attributes
+    ----------
+    radius : float
+        The ball radius the grid was built for (a grid serves any radius <= this one).
+    order : (m,) int64
+        ``order[s]`` is the input index of the point at sorted position ``s``.
+    xs, ys, zs : (m,) float64
+        Coordinates in sorted order (structure of arrays for contiguous loads).
+    row_keys : (R,) int64
+        Sorted keys ``iz * ny + iy`` of the non-empty rows.
+    row_start : (R + 1,) int64
+        Points of row ``t`` are at sorted positions ``row_start[t]:row_start[t + 1]``.
+    dense_rows : (ny * nz,) int64 or (0,) int64
+        Row index of every key (-1 for empty rows) when that table is small, else empty
+        and the row is found by binary search in ``row_keys``.
+    origin_y, origin_z, cell : float
+        Row ``(iy, iz)`` covers ``[origin_y + iy*cell, origin_y + (iy+1)*cell)`` and the
+        same in z.
+    ny, nz : int
+        Rows per axis.
+    """
+
+    radius: float
+    order: np.ndarray
+    xs: np.ndarray
+    ys: np.ndarray
+    zs: np.ndarray
+    row_keys: np.ndarray
+    row_start: np.ndarray
+    dense_rows: np.ndarray
+    origin_y: float
+    origin_z: float
+    cell: float
+    ny: int
+    nz: int
+
+    @property
+    def n_points(self) -> int:
+        return int(self.order.shape[0])
+
+    def arrays(self):
+        """The arguments that the numba kernels take, in their order."""
+        return (
+            self.xs,
+            self.ys,
+            self.zs,
+            self.row_keys,
+            self.row_start,
+            self.dense_rows,
+            self.origin_y,
+            self.origin_z,
+            self.cell,
+            self.ny,
+            self.nz,
+        )
+
+    def max_ranges(self) -> int:
+        """Upper bound of the ranges that :func:`candidate_ranges` returns for one centre."""
+        span = int(np.ceil(2.0 * self.radius / self.cell * (1.0 + _SLACK))) + 2
+        return span * span
+
+
+def _row_geometry(points: np.ndarray, radius: float):
+    lo = points[:, 1:].min(axis=0)
+    hi = points[:, 1:].max(axis=0)
+    extent = float(max(hi[0] - lo[0], hi[1] - lo[1]))
+    cell = radius / ROWS_PER_RADIUS
+    cell = max(cell, extent / (_MAX_ROWS_PER_AXIS - 1))
+    ny = int(np.floor((hi[0] - lo[0]) / cell)) + 1
+    nz = int(np.floor((hi[1] - lo[1]) / cell)) + 1
+    return float(lo[0]), float(lo[1]), float(cell), ny, nz
+
+
+def _row_keys_of(points, origin_y, origin_z, cell, ny, nz):
+    iy = np.clip(np.floor((points[:, 1] - origin_y) / cell), 0, ny - 1).astype(np.int64)
+    iz = np.clip(np.floor((points[:, 2] - origin_z) / cell), 0, nz - 1).astype(np.int64)
+    return iz * ny + iy
+
+
+def build_grid(points, radius) -> RadiusGrid:
+    """Sort ``points`` into the row grid for balls of radius ``radius``.
+
+    Parameters
+    ----------
+    points : (m, 3) float
+        The neighbour points.
+    radius : float
+        Ball radius, > 0.
+
+    Returns
+    -------
+    RadiusGrid
+    """
+    points = as_points(points)
+    radius = positive(radius, "radius")
+    origin_y, origin_z, cell, ny, nz = _row_geometry(points, radius)
+    keys = _row_keys_of(points, origin_y, origin_z, cell, ny, nz)
+    order = np.lexsort((points[:, 0], keys)).astype(np.int64)
+    sorted_keys = keys[order]
+    boundaries = np.flatnonzero(np.diff(sorted_keys)) + 1
+    row_start = np.concatenate(([0], boundaries, [len(order)])).astype(np.int64)
+    row_keys = sorted_keys[row_start[:-1]].copy()
+    if ny * nz <= _DENSE_TABLE_FACTOR * len(points) + 1024:
+        dense_rows = np.full(ny * nz, -1, dtype=np.int64)
+        dense_rows[row_keys] = np.arange(len(row_keys), dtype=np.int64)
+    else:
+        dense_rows = np.empty(0, dtype=np.int64)
+    sorted_points = points[order]
+    return RadiusGrid(
+        radius=radius,
+        order=order,
+        xs=np.ascontiguousarray(sorted_points[:, 0]),
+        ys=np.ascontiguousarray(sorted_points[:, 1]),
+        zs=np.ascontiguousarray(sorted_points[:, 2]),
+        row_keys=row_keys,
+        row_start=row_start,
+        dense_rows=dense_rows,
+        origin_y=origin_y,
+        origin_z=origin_z,
+        cell=cell,
+        ny=ny,
+        nz=nz,
+    )
+
+
+def locality_order(grid: RadiusGrid, centres: np.ndarray) -> np.ndarray:
+    """An order of ``centres`` that walks the grid row by row (cache-friendly for kernels)."""
+    keys = _row_keys_of(centres, grid.origin_y, grid.origin_z, grid.cell, grid.ny, grid.nz)
+    return np.lexsort((centres[:, 0], keys)).astype(np.int64)
+
+
+@njit(cache=True, inline="always")
+def _lower_bound(values, lo, hi, target):
+    # first position in values[lo:hi] with values[pos] >= target
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if values[mid] < target:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True, inline="always")
+def _upper_bound(values, lo, hi, target):
+    # first position in values[lo:hi] with values[pos] > target
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if values[mid] <= target:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
+@njit(cache=True)
+def _find_row(key, row_keys, dense_rows):
+    if dense_rows.shape[0] > 0:
+        return dense_rows[key]
+    pos = _lower_bound(row_keys, 0, row_keys.shape[0], key)
+    if pos < row_keys.shape[0] and row_keys[pos] == key:
+        return pos
+    return -1
+
+
+@njit(cache=True)
+def candidate_ranges(
+    px, py, pz, radius,
+    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
+    out_lo, out_hi,
+):
+    """Fill ``out_lo/out_hi`` with sorted-position ranges that hold every neighbour of p.
+
+    Returns the number of ranges. Every point ``q`` with ``|p - q| <= radius`` lies in one
+    of them; a caller still tests the exact distance.
+    """
+    r2 = radius * radius
+    reach = radius * (1.0 + _SLACK) + cell * _SLACK
+    iy0 = int(np.floor((py - reach - origin_y) / cell))
+    iy1 = int(np.floor((py + reach - origin_y) / cell))
+    iz0 = int(np.floor((pz - reach - origin_z) / cell))
+    iz1 = int(np.floor((pz + reach - origin_z) / cell))
+    if iy0 < 0:
+        iy0 = 0
+    if iz0 < 0:
+        iz0 = 0
+    if iy1 > ny - 1:
+        iy1 = ny - 1
+    if iz1 > nz - 1:
+        iz1 = nz - 1
+    count = 0
+    for iz in range(iz0, iz1 + 1):
+        z_lo = origin_z + iz * cell
+        dz = 0.0
+        if pz < z_lo:
+            dz = z_lo - pz
+        elif pz > z_lo + cell:
+            dz = pz - (z_lo + cell)
+        for iy in range(iy0, iy1 + 1):
+            y_lo = origin_y + iy * cell
+            dy = 0.0
+            if py < y_lo:
+                dy = y_lo - py
+            elif py > y_lo + cell:
+                dy = py - (y_lo + cell)
+            d2 = dy * dy + dz * dz
+            if d2 > r2 * (1.0 + 4.0 * _SLACK) + (cell * _SLACK) ** 2:
+                continue
+            row = _find_row(iz * ny + iy, row_keys, dense_rows)
+            if row < 0:
+                continue
+            rest = r2 - d2
+            half = np.sqrt(rest) if rest > 0.0 else 0.0
+            # slack covers points whose (y, z) rounds into this row from just outside it
+            half = half * (1.0 + _SLACK) + (radius + cell) * 1e-7
+            start = row_start[row]
+            stop = row_start[row + 1]
+            lo = _lower_bound(xs, start, stop, px - half)
+            hi = _upper_bound(xs, lo, stop, px + half)
+            if hi > lo:
+                out_lo[count] = lo
+                out_hi[count] = hi
+                count += 1
+    return count
+
+
+@njit(parallel=True, cache=True)
+def _neighbor_counts_kernel(
+    cx, cy, cz, radius,
+    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
+    max_ranges,
+):
+    n = cx.shape[0]
+    counts = np.zeros(n, dtype=np.int64)
+    r2 = radius * radius
+    block = 256
+    n_blocks = (n + block - 1) // block
+    for b in prange(n_blocks):
+        lo_buf = np.empty(max_ranges, dtype=np.int64)
+        hi_buf = np.empty(max_ranges, dtype=np.int64)
+        for i in range(b * block, min(n, (b + 1) * block)):
+            px = cx[i]
+            py = cy[i]
+            pz = cz[i]
+            n_ranges = candidate_ranges(
+                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
+                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
+            )
+            c = 0
+            for t in range(n_ranges):
+                for j in range(lo_buf[t], hi_buf[t]):
+                    dx = xs[j] - px
+                    dy = ys[j] - py
+                    dz = zs[j] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        c += 1
+            counts[i] = c
+    return counts
+
+
+def neighbor_counts(centres, radius, neighbors=None, *, grid: RadiusGrid | None = None) -> np.ndarray:
+    """Number of points of ``neighbors`` in the closed ball of ``radius`` around each centre.
+
+    Parameters
+    ----------
+    centres : (n, 3) float
+    radius : float
+        > 0.
+    neighbors : (m, 3) float, optional
+        Defaults to ``centres`` (then each count includes the centre itself).
+    grid : RadiusGrid, optional
+        A grid of ``neighbors`` built for a radius >= ``radius``, to reuse.
+
+    Returns
+    -------
+    counts : (n,) int64
+    """
+    centres = as_points(centres, "centres")
+    radius = positive(radius, "radius")
+    if grid is None:
+        grid = build_grid(centres if neighbors is None else neighbors, radius)
+    elif grid.radius < radius:
+        raise ValueError(f"grid was built for radius {grid.radius}; cannot serve radius {radius}")
+    order = locality_order(grid, centres)
+    c = centres[order]
+    counts = _neighbor_counts_kernel(
+        np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]), np.ascontiguousarray(c[:, 2]),
+        radius, *grid.arrays(), grid.max_ranges(),
+    )
+    out = np.empty_like(counts)
+    out[order] = counts
+    return out

@@ -1,0 +1,220 @@
+"""CCH kernels against a brute-force O(N²) twin of SPEC §1, hand-counted cases, bins checks."""
+
+import numba
+import numpy as np
+import pytest
+
+from cchsal.cch import (
+    bins_for,
+    cch_histogram,
+    cch_saliency,
+    inverted_pmf,
+    partial_histogram,
+    partial_saliency,
+    quantize,
+)
+from cchsal.neighbors import build_grid, neighbor_counts
+
+
+def brute_force(points, curvature, radius, bins, quantization="uniform", clip=(1.0, 99.0)):
+    """Equations 1-5 over all N² pairs, written independently of the kernels."""
+    g = np.asarray(curvature, float)
+    if quantization == "uniform":
+        lo, hi = g.min(), g.max()
+    else:
+        lo, hi = np.percentile(g, clip)
+    if hi > lo:
+        b = np.minimum(np.floor((g - lo) / (hi - lo) * bins), bins - 1)
+        b = np.maximum(b, 0).astype(int)
+    else:
+        b = np.zeros(len(g), int)
+    diff = points[:, None, :] - points[None, :, :]
+    d2 = diff[..., 0] ** 2 + diff[..., 1] ** 2 + diff[..., 2] ** 2
+    adjacent = d2 <= radius * radius
+    i, j = np.nonzero(adjacent)
+    h = np.zeros((bins, bins), np.int64)
+    np.add.at(h, (b[i], b[j]), 1)
+    p = h / h.sum()
+    t = 1.0 / np.count_nonzero(p)
+    pbar = np.where((p > 0) & (p <= t), t - p, 0.0)
+    s = np.zeros(len(points))
+    np.add.at(s, i, pbar[b[i], b[j]])
+    return h, b, s
+
+
+def random_cloud(rng, n, kind):
+    if kind == "cube":
+        return rng.random((n, 3))
+    if kind == "sphere":
+        v = rng.normal(size=(n, 3))
+        return v / np.linalg.norm(v, axis=1, keepdims=True)
+    # clustered, uneven density, with duplicates and large offset
+    centres = rng.random((5, 3)) * 10 + 1000.0
+    pts = centres[rng.integers(0, 5, n)] + rng.normal(scale=0.3, size=(n, 3))
+    pts[: n // 20] = pts[n // 20 : 2 * (n // 20)]
+    return pts
+
+
+@pytest.mark.parametrize("kind", ["cube", "sphere", "clusters"])
+@pytest.mark.parametrize("quantization", ["uniform", "clipped"])
+@pytest.mark.parametrize("radius_frac", [1e-4, 0.03, 0.15, 2.5])
+def test_matches_brute_force(kind, quantization, radius_frac):
+    rng = np.random.default_rng(7)
+    n = 1500
+    pts = random_cloud(rng, n, kind)
+    curv = rng.normal(size=n) ** 3
+    diag = np.linalg.norm(pts.max(0) - pts.min(0))
+    radius = radius_frac * diag
+    bins = 37
+    h_ref, b_ref, s_ref = brute_force(pts, curv, radius, bins, quantization)
+    h, b = cch_histogram(pts, curv, radius=radius, bins=bins, quantization=quantization)
+    assert np.array_equal(b, b_ref)
+    assert np.array_equal(h, h_ref)
+    assert np.array_equal(h, h.T)
+    s = cch_saliency(pts, curv, radius=radius, bins=bins, quantization=quantization)
+    np.testing.assert_allclose(s, s_ref, rtol=1e-9, atol=1e-15 * max(1.0, s_ref.max()))
+
+
+def test_default_bins_and_radius_match_brute_force():
+    rng = np.random.default_rng(3)
+    pts = rng.random((900, 3)) * [2.0, 1.0, 0.5]
+    curv = rng.random(900)
+    diag = np.linalg.norm(pts.max(0) - pts.min(0))
+    h_ref, _, s_ref = brute_force(pts, curv, 0.04 * diag, bins_for(900))
+    h, _ = cch_histogram(pts, curv)
+    assert h.shape == (bins_for(900), bins_for(900))
+    assert np.array_equal(h, h_ref)
+    np.testing.assert_allclose(cch_saliency(pts, curv), s_ref, rtol=1e-9)
+
+
+def test_hand_counted_tiny_case():
+    # points 0 and 1 are neighbours at r = 1.5; point 2 is alone.
+    pts = np.array([[0.0, 0, 0], [1, 0, 0], [5, 0, 0]])
+    h, b = cch_histogram(pts, [0.0, 1.0, 1.0], radius=1.5, bins=2)
+    assert b.tolist() == [0, 1, 1]
+    # ordered pairs: (0,0) (1,1) (2,2) self; (0,1) (1,0)
+    assert h.tolist() == [[1, 1], [1, 2]]
+    # P = [[.2,.2],[.2,.4]], T = 1/4, Pbar = [[.05,.05],[.05,0]]
+    s = cch_saliency(pts, [0.0, 1.0, 1.0], radius=1.5, bins=2)
+    np.testing.assert_allclose(s, [0.10, 0.05, 0.0], rtol=1e-12)
+
+
+def test_closed_ball_includes_points_at_exactly_r():
+    pts = np.array([[0.0, 0, 0], [0.5, 0, 0], [0, 0.5, 0], [0, 0, 0.5]])
+    counts = neighbor_counts(pts, 0.5)
+    assert counts.tolist() == [4, 2, 2, 2]
+
+
+@pytest.mark.parametrize(
+    "n, k", [(2904, 931), (35947, 1485), (2396, 890), (100_000, 1710), (1_000_000, 2201)]
+)
+def test_bins_formula_matches_paper(n, k):
+    assert bins_for(n) == k
+
+
+def test_bins_formula_tends_to_ten_thousand():
+    assert bins_for(10**15) < 10**4
+    assert bins_for(10**15) > bins_for(10**9) > bins_for(10**6)
+
+
+def test_quantization_uniform_and_clipped():
+    g = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
+    assert quantize(g, 4).tolist() == [0, 1, 2, 3, 3]
+    assert quantize(np.full(5, 3.0), 4).tolist() == [0] * 5
+    g = np.concatenate([np.linspace(0, 1, 998), [-1e9, 1e9]])
+    clipped = quantize(g, 10, quantization="clipped")
+    assert clipped[-2] == 0 and clipped[-1] == 9
+    assert len(np.unique(clipped)) == 10
+    assert len(np.unique(quantize(g, 10))) == 3  # uniform: the outliers squash the rest
+
+
+def test_results_independent_of_threads_and_order():
+    rng = np.random.default_rng(11)
+    pts = rng.random((3000, 3))
+    curv = rng.normal(size=3000)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        h1, _ = cch_histogram(pts, curv, radius=0.1)
+        s1 = cch_saliency(pts, curv, radius=0.1)
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        h2, _ = cch_histogram(pts, curv, radius=0.1)
+        s2 = cch_saliency(pts, curv, radius=0.1)
+    finally:
+        numba.set_num_threads(before)
+    assert np.array_equal(h1, h2)
+    np.testing.assert_allclose(s1, s2, rtol=1e-12, atol=0)
+    perm = rng.permutation(3000)
+    s3 = cch_saliency(pts[perm], curv[perm], radius=0.1)
+    np.testing.assert_allclose(s3, s1[perm], rtol=1e-12)
+
+
+def test_rigid_motion_invariance():
+    rng = np.random.default_rng(5)
+    pts = rng.random((1200, 3))
+    curv = rng.normal(size=1200)
+    q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    moved = pts @ q.T + [3.0, -2.0, 7.0]
+    s = cch_saliency(pts, curv, radius=0.12)
+    s_moved = cch_saliency(moved, curv, radius=0.12)
+    # a rotation may move a pair across |d| = r by rounding only; compare robustly
+    assert np.mean(np.isclose(s, s_moved, rtol=1e-9)) > 0.99
+
+
+def test_tiles_with_halo_sum_to_full_histogram():
+    rng = np.random.default_rng(2)
+    pts = rng.random((2500, 3))
+    curv = rng.normal(size=2500)
+    radius, bins = 0.08, 50
+    h_full, b = cch_histogram(pts, curv, radius=radius, bins=bins)
+    s_full = cch_saliency(pts, curv, radius=radius, bins=bins)
+    pbar = inverted_pmf(h_full)
+    h_sum = np.zeros_like(h_full)
+    s_tiled = np.zeros(len(pts))
+    edges = [0.0, 0.3, 0.55, 1.01]
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        centre = (pts[:, 0] >= lo) & (pts[:, 0] < hi)
+        halo = (pts[:, 0] >= lo - radius) & (pts[:, 0] < hi + radius)
+        grid = build_grid(pts[halo], radius)
+        h_sum += partial_histogram(pts[centre], b[centre], grid, b[halo], bins)
+        s_tiled[centre] = partial_saliency(pts[centre], b[centre], grid, b[halo], pbar)
+    assert np.array_equal(h_sum, h_full)
+    np.testing.assert_allclose(s_tiled, s_full, rtol=1e-12)
+
+
+def test_single_point_and_all_equal_points():
+    s = cch_saliency(np.zeros((1, 3)), [0.5], radius=1.0)
+    assert s.shape == (1,)
+    pts = np.ones((10, 3))
+    h, b = cch_histogram(pts, np.zeros(10), radius=0.1)
+    assert h.sum() == 100 and (b == 0).all()
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(points=np.zeros((4, 2)), curvature=np.zeros(4)), r"points must have shape \(n, 3\); got \(4, 2\)"),
+        (dict(points=np.zeros((4, 3)), curvature=np.zeros(3)), r"curvature must have shape \(4,\)"),
+        (dict(points=np.full((4, 3), np.nan), curvature=np.zeros(4)), "NaN or infinite coordinates"),
+        (dict(points=np.eye(3), curvature=[0, np.inf, 1]), "curvature has 1 NaN or infinite"),
+        (dict(points=np.eye(3), curvature=np.zeros(3), radius=0.0), "radius must be a finite number > 0"),
+        (dict(points=np.eye(3), curvature=np.zeros(3), radius=-1.0), "radius must be a finite number > 0"),
+        (dict(points=np.eye(3), curvature=np.zeros(3), bins=0), "bins must be an integer >= 1"),
+        (dict(points=np.eye(3), curvature=np.zeros(3), quantization="log"), "quantization must be one of"),
+        (dict(points=np.ones((3, 3)), curvature=np.zeros(3)), "all points are equal"),
+        (
+            dict(points=np.eye(3), curvature=np.zeros(3), quantization="clipped", clip_percentiles=(50, 10)),
+            "clip_percentiles must satisfy",
+        ),
+    ],
+)
+def test_bad_input_messages(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        cch_saliency(**kwargs)
+
+
+def test_bad_types():
+    with pytest.raises(TypeError, match="bins must be an integer"):
+        cch_saliency(np.eye(3), np.zeros(3), bins=2.5)
+    with pytest.raises(TypeError, match="radius must be a positive number"):
+        cch_saliency(np.eye(3), np.zeros(3), radius="big")
