@@ -1,0 +1,526 @@
+"""Sampling, ICP and the registration protocol of cchsal.register (paper III-B, SPEC 5)."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cchsal.register import (
+    ICPTarget,
+    apply_transform,
+    register,
+    registration_errors,
+    registration_trial,
+    rotation_about_axis,
+    rotation_angle_deg,
+    sample_by_saliency,
+    sample_count,
+    sample_uniform,
+    sample_voxel,
+    voxel_size_for_fraction,
+)
+
+pytest.importorskip("small_gicp")
+
+DATA = Path(__file__).parent / "data"
+
+
+@pytest.fixture(scope="module")
+def bunny_points():
+    igl = pytest.importorskip("igl")
+    vertices, _ = igl.read_triangle_mesh(str(DATA / "stanford-bunny.obj"))
+    return np.ascontiguousarray(vertices, dtype=np.float64)
+
+
+def _diagonal(points):
+    return float(np.linalg.norm(points.max(axis=0) - points.min(axis=0)))
+
+
+def _random_rigid(rng, max_angle_deg, max_shift):
+    """A random rotation of at most ``max_angle_deg`` about a random axis through a random
+    point, followed by a random translation of length at most ``max_shift``."""
+    axis = rng.normal(size=3)
+    angle = rng.uniform(0.3, 1.0) * max_angle_deg
+    transform = rotation_about_axis(axis, angle, rng.normal(size=3) * 0.01)
+    direction = rng.normal(size=3)
+    transform[:3, 3] += direction / np.linalg.norm(direction) * rng.uniform(0, max_shift)
+    return transform, angle
+
+
+# ----------------------------------------------------------------- sample_by_saliency
+
+
+@pytest.mark.parametrize("mode", ["weighted", "top"])
+@pytest.mark.parametrize(("n", "fraction"), [(1000, 0.1), (1000, 0.0005), (7, 1.0), (35947, 0.1), (10, 0.25)])
+def test_saliency_sampling_keeps_exactly_the_requested_count(mode, n, fraction):
+    saliency = np.random.default_rng(3).random(n)
+    indices = sample_by_saliency(saliency, fraction, mode=mode, rng=5)
+    expected = max(1, int(np.floor(fraction * n + 0.5)))
+    assert indices.size == expected == sample_count(n, fraction)
+    assert indices.dtype == np.int64
+    assert np.all(np.diff(indices) > 0)  # sorted ascending, no repeats
+    assert indices.min() >= 0 and indices.max() < n
+
+
+def test_sample_count_rounds_halves_up():
+    assert sample_count(10, 0.25) == 3  # 2.5 -> 3, where round() would give 2
+    assert sample_count(35947, 0.5) == 17974  # 17973.5 -> 17974
+    assert sample_count(3, 0.01) == 1
+
+
+def test_weighted_sampling_is_reproducible_with_a_seed():
+    saliency = np.random.default_rng(0).random(5000)
+    first = sample_by_saliency(saliency, 0.2, rng=42)
+    assert np.array_equal(first, sample_by_saliency(saliency, 0.2, rng=42))
+    assert np.array_equal(first, sample_by_saliency(saliency, 0.2, rng=np.random.default_rng(42)))
+    assert not np.array_equal(first, sample_by_saliency(saliency, 0.2, rng=43))
+
+
+def test_top_returns_the_most_salient_points():
+    rng = np.random.default_rng(1)
+    saliency = rng.random(2000)
+    indices = sample_by_saliency(saliency, 0.15, mode="top")
+    rest = np.setdiff1d(np.arange(saliency.size), indices)
+    assert saliency[indices].min() > saliency[rest].max()
+    assert np.array_equal(indices, np.sort(np.argsort(-saliency)[: indices.size]))
+
+
+def test_top_breaks_ties_at_the_cut_by_lower_index():
+    saliency = np.array([1.0, 3.0, 2.0, 2.0, 2.0, 0.5])
+    # 3 points: the 3.0 and the first two 2.0 (indices 2 and 3), not index 4.
+    assert sample_by_saliency(saliency, 0.5, mode="top").tolist() == [1, 2, 3]
+
+
+def test_weighted_inclusion_probabilities_match_successive_sampling():
+    """Brute force: enumerate every ordered draw of 2 of 4 points, probability
+    w_i / W * w_j / (W - w_i), and compare the inclusion probabilities with the
+    frequencies over many seeds."""
+    weights = np.array([1.0, 2.0, 3.0, 4.0])
+    total = weights.sum()
+    exact = np.zeros(4)
+    for first, second in itertools.permutations(range(4), 2):
+        probability = weights[first] / total * weights[second] / (total - weights[first])
+        exact[first] += probability
+        exact[second] += probability
+    trials = 20000
+    counts = np.zeros(4)
+    generator = np.random.default_rng(7)
+    for _ in range(trials):
+        counts[sample_by_saliency(weights, 0.5, rng=generator)] += 1
+    # Standard error of each frequency is below 0.0036; 0.015 is about four of them.
+    np.testing.assert_allclose(counts / trials, exact, atol=0.015)
+
+
+def test_weighted_single_draw_is_proportional_to_saliency():
+    weights = np.array([1.0, 2.0, 7.0])
+    generator = np.random.default_rng(11)
+    draws = np.array([sample_by_saliency(weights, 1 / 3, rng=generator)[0] for _ in range(20000)])
+    np.testing.assert_allclose(np.bincount(draws, minlength=3) / draws.size, weights / weights.sum(), atol=0.012)
+
+
+def test_weighted_favours_the_salient_subset():
+    n = 1000
+    saliency = np.ones(n)
+    salient = np.arange(0, n, 10)  # a known salient tenth, spread through the array
+    saliency[salient] = 20.0
+    inclusion = np.zeros(n)
+    for seed in range(200):
+        inclusion[sample_by_saliency(saliency, 0.1, rng=seed)] += 1
+    inclusion /= 200
+    low = np.setdiff1d(np.arange(n), salient)
+    assert inclusion[salient].mean() > 5 * inclusion[low].mean()
+    assert inclusion[salient].min() > inclusion[low].max()
+
+
+def test_weighted_sampling_concentrates_on_the_salient_region_of_a_shape():
+    """A plane with a Gaussian bump: the salient region is the bump, where the analytic
+    mean curvature of the height field is large; elsewhere it is almost zero."""
+    axis = np.linspace(-1.0, 1.0, 81)
+    x, y = np.meshgrid(axis, axis)
+    width = 0.15
+    z = 0.3 * np.exp(-(x**2 + y**2) / (2 * width**2))
+    points = np.column_stack([x.ravel(), y.ravel(), z.ravel()])
+    # Mean curvature of z = f(x, y), with the analytic derivatives of the Gaussian.
+    fx, fy = -x / width**2 * z, -y / width**2 * z
+    fxx = (x**2 / width**4 - 1 / width**2) * z
+    fyy = (y**2 / width**4 - 1 / width**2) * z
+    fxy = x * y / width**4 * z
+    mean_curvature = ((1 + fx**2) * fyy - 2 * fx * fy * fxy + (1 + fy**2) * fxx) / (2 * (1 + fx**2 + fy**2) ** 1.5)
+    saliency = np.abs(mean_curvature).ravel()
+    in_bump = np.hypot(points[:, 0], points[:, 1]) < 3 * width
+    bump_share = in_bump.mean()  # about 20 % of the points
+    indices = sample_by_saliency(saliency, 0.1, rng=0)
+    sampled_share = in_bump[indices].mean()
+    assert sampled_share > 0.75 > 3 * bump_share
+    uniform_share = in_bump[sample_uniform(points.shape[0], 0.1, rng=0)].mean()
+    assert abs(uniform_share - bump_share) < 0.05
+
+
+def test_zero_saliency_points_come_only_after_the_positive_ones():
+    saliency = np.array([0.0, 0.0, 5.0, 0.0, 1e-300, 0.0, 3.0, 0.0])
+    positive = np.flatnonzero(saliency > 0)
+    for seed in range(30):
+        three = sample_by_saliency(saliency, 3 / 8, rng=seed)
+        assert three.tolist() == positive.tolist()
+        two = sample_by_saliency(saliency, 2 / 8, rng=seed)
+        assert set(two) <= set(positive)
+        five = sample_by_saliency(saliency, 5 / 8, rng=seed)
+        assert set(positive) <= set(five) and five.size == 5
+
+
+def test_zero_saliency_fill_is_uniform_and_all_zero_saliency_works():
+    saliency = np.zeros(10)
+    saliency[0] = 1.0
+    counts = np.zeros(10)
+    for seed in range(3000):
+        counts[sample_by_saliency(saliency, 0.2, rng=seed)] += 1
+    assert counts[0] == 3000
+    np.testing.assert_allclose(counts[1:] / 3000, 1 / 9, atol=0.03)
+    assert sample_by_saliency(np.zeros(50), 0.1, rng=1).size == 5
+
+
+def test_weighted_sampling_handles_extreme_but_valid_saliency():
+    saliency = np.array([1e-310, 1e300, 1.0, 1e-300, 2.0])
+    indices = sample_by_saliency(saliency, 0.6, rng=0)  # filterwarnings=error: no overflow
+    assert indices.size == 3 and 1 in indices
+
+
+@pytest.mark.parametrize("fraction", [0.0, -0.1, 1.5, float("nan")])
+def test_sampling_rejects_fractions_outside_zero_one(fraction):
+    with pytest.raises(ValueError, match=r"fraction must be in \(0, 1\]"):
+        sample_by_saliency(np.ones(10), fraction)
+    with pytest.raises(ValueError, match=r"fraction must be in \(0, 1\]"):
+        sample_uniform(10, fraction)
+    with pytest.raises(ValueError, match=r"fraction must be in \(0, 1\]"):
+        sample_voxel(np.random.default_rng(0).random((10, 3)), fraction)
+
+
+def test_sampling_rejects_a_fraction_that_is_not_a_number():
+    with pytest.raises(TypeError, match="fraction must be a number"):
+        sample_by_saliency(np.ones(10), "10%")
+    with pytest.raises(TypeError, match="fraction must be a number"):
+        sample_by_saliency(np.ones(10), True)
+
+
+def test_sampling_rejects_bad_saliency():
+    with pytest.raises(ValueError, match="saliency has 1 NaN or infinite value"):
+        sample_by_saliency(np.array([1.0, np.nan, 2.0]), 0.5)
+    with pytest.raises(ValueError, match="saliency has 1 NaN or infinite value"):
+        sample_by_saliency(np.array([1.0, np.inf, 2.0]), 0.5)
+    with pytest.raises(ValueError, match=r"saliency must be >= 0; got 2 negative value\(s\), the smallest -3.0"):
+        sample_by_saliency(np.array([1.0, -3.0, -1.0]), 0.5)
+    with pytest.raises(ValueError, match=r"saliency must have shape \(n,\), one value per point; got \(4, 2\)"):
+        sample_by_saliency(np.ones((4, 2)), 0.5)
+    with pytest.raises(ValueError, match="saliency must hold at least 1 value; got 0"):
+        sample_by_saliency(np.array([]), 0.5)
+    with pytest.raises(TypeError, match="saliency must be an"):
+        sample_by_saliency(np.array(["a", "b"], dtype=object), 0.5)
+
+
+def test_sampling_rejects_unknown_mode_and_bad_rng():
+    with pytest.raises(ValueError, match="mode must be one of 'weighted', 'top'; got 'best'"):
+        sample_by_saliency(np.ones(10), 0.5, mode="best")
+    with pytest.raises(TypeError, match="rng must be an int seed"):
+        sample_by_saliency(np.ones(10), 0.5, rng="seed")
+
+
+# ----------------------------------------------------------------- uniform and voxel
+
+
+def test_uniform_sampling_count_reproducibility_and_spread():
+    first = sample_uniform(10000, 0.1, rng=3)
+    assert first.size == 1000 and np.all(np.diff(first) > 0)
+    assert np.array_equal(first, sample_uniform(10000, 0.1, 3))
+    assert not np.array_equal(first, sample_uniform(10000, 0.1, rng=4))
+    assert sample_uniform(5, 1.0, rng=0).tolist() == [0, 1, 2, 3, 4]
+    # Every tenth of the index range gets its share.
+    np.testing.assert_allclose(np.bincount(first // 1000), 100, atol=35)
+
+
+def test_uniform_sampling_rejects_bad_n():
+    with pytest.raises(ValueError, match="n must be an integer >= 1; got 0"):
+        sample_uniform(0, 0.5)
+    with pytest.raises(TypeError, match="n must be an integer; got float"):
+        sample_uniform(10.0, 0.5)
+
+
+def _voxel_brute_force(points, voxel_size):
+    """Dictionary of voxels, centroid, nearest point: a loop-by-loop twin of sample_voxel."""
+    origin = points.min(axis=0)
+    voxels: dict[tuple, list[int]] = {}
+    for index, point in enumerate(points):
+        key = tuple(int(c) for c in np.floor((point - origin) / voxel_size))
+        voxels.setdefault(key, []).append(index)
+    kept = []
+    for members in voxels.values():
+        centroid = points[members].mean(axis=0)
+        distances = [float(((points[m] - centroid) ** 2).sum()) for m in members]
+        kept.append(members[int(np.argmin(distances))])  # argmin: first, i.e. lower index, on ties
+    return sorted(kept)
+
+
+@pytest.mark.parametrize("voxel_size", [0.05, 0.13, 0.4])
+def test_voxel_sampling_matches_brute_force(voxel_size):
+    points = np.random.default_rng(2).random((600, 3)) * [1.0, 0.7, 0.3]
+    assert sample_voxel(points, voxel_size=voxel_size).tolist() == _voxel_brute_force(points, voxel_size)
+
+
+def test_voxel_sampling_by_fraction_keeps_about_the_fraction(bunny_points):
+    n = bunny_points.shape[0]
+    for fraction in (0.01, 0.1, 0.5):
+        indices = sample_voxel(bunny_points, fraction)
+        target = sample_count(n, fraction)
+        assert abs(indices.size - target) <= max(2, 0.01 * target)
+        assert np.all(np.diff(indices) > 0)
+        size = voxel_size_for_fraction(bunny_points, fraction)
+        assert np.array_equal(indices, sample_voxel(bunny_points, voxel_size=size))
+    assert sample_voxel(bunny_points, 1.0).size == n
+
+
+def test_voxel_sampling_errors():
+    points = np.random.default_rng(0).random((20, 3))
+    with pytest.raises(ValueError, match="exactly one of fraction and voxel_size"):
+        sample_voxel(points)
+    with pytest.raises(ValueError, match="exactly one of fraction and voxel_size"):
+        sample_voxel(points, 0.5, voxel_size=0.1)
+    with pytest.raises(ValueError, match="voxel_size must be a finite number > 0; got -0.1"):
+        sample_voxel(points, voxel_size=-0.1)
+    with pytest.raises(ValueError, match="voxel_size must be at least 1e-6 of the cloud's largest extent"):
+        sample_voxel(points, voxel_size=1e-9)
+    with pytest.raises(ValueError, match=r"points must have shape \(n, 3\); got \(20, 2\)"):
+        sample_voxel(points[:, :2], 0.5)
+    with pytest.raises(ValueError, match="points must not all coincide"):
+        sample_voxel(np.zeros((5, 3)), 0.5)
+
+
+# ----------------------------------------------------------------- transforms
+
+
+def test_rotation_about_axis_matches_rodrigues_from_scipy():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(4)
+    for _ in range(10):
+        axis, angle, center = rng.normal(size=3), rng.uniform(-180, 180), rng.normal(size=3)
+        transform = rotation_about_axis(axis, angle, center)
+        expected = Rotation.from_rotvec(axis / np.linalg.norm(axis) * np.radians(angle)).as_matrix()
+        np.testing.assert_allclose(transform[:3, :3], expected, atol=1e-12)
+        np.testing.assert_allclose(transform @ np.append(center, 1.0), np.append(center, 1.0), atol=1e-12)
+        points = rng.normal(size=(5, 3))
+        np.testing.assert_allclose(apply_transform(transform, points), (points - center) @ expected.T + center)
+
+
+def test_rotation_angle_matches_scipy_and_is_accurate_near_zero():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(5)
+    for rotation in Rotation.random(20, random_state=6):
+        assert rotation_angle_deg(rotation.as_matrix()) == pytest.approx(np.degrees(rotation.magnitude()), abs=1e-10)
+    for angle in (1e-9, 1e-5, 0.1, 90.0, 179.9, 180.0):
+        transform = rotation_about_axis(rng.normal(size=3), angle, rng.normal(size=3))
+        assert rotation_angle_deg(transform) == pytest.approx(angle, rel=1e-7, abs=1e-12)
+    assert rotation_angle_deg(np.eye(3)) == 0.0
+
+
+def test_transform_errors():
+    with pytest.raises(ValueError, match="axis must be a non-zero vector"):
+        rotation_about_axis((0, 0, 0), 10.0)
+    with pytest.raises(ValueError, match=r"axis must have shape \(3,\); got \(2,\)"):
+        rotation_about_axis((1, 0), 10.0)
+    with pytest.raises(ValueError, match="center must be finite"):
+        rotation_about_axis((1, 0, 0), 10.0, (0, np.nan, 0))
+    with pytest.raises(ValueError, match="angle_deg must be a finite number"):
+        rotation_about_axis((1, 0, 0), np.inf)
+    with pytest.raises(ValueError, match=r"rotation must have shape \(3, 3\) or \(4, 4\); got \(2, 2\)"):
+        rotation_angle_deg(np.eye(2))
+    with pytest.raises(ValueError, match=r"rotation must be a rotation \(R\^T R = I\)"):
+        rotation_angle_deg(2 * np.eye(3))
+    with pytest.raises(ValueError, match=r"rotation must be a proper rotation \(det R = \+1\)"):
+        rotation_angle_deg(np.diag([1.0, 1.0, -1.0]))
+    with pytest.raises(ValueError, match="rotation has NaN or infinite entries"):
+        rotation_angle_deg(np.full((3, 3), np.nan))
+    bad_row = np.eye(4)
+    bad_row[3, 0] = 1.0
+    with pytest.raises(ValueError, match=r"transform must have last row \(0, 0, 0, 1\)"):
+        apply_transform(bad_row, np.zeros((1, 3)))
+
+
+# ----------------------------------------------------------------- ICP
+
+
+def test_icp_recovers_a_known_random_rigid_transform_of_a_sampled_bunny(bunny_points):
+    rng = np.random.default_rng(20)
+    diagonal = _diagonal(bunny_points)
+    target = ICPTarget(bunny_points)
+    for trial in range(3):
+        transform_true, _ = _random_rigid(rng, max_angle_deg=20.0, max_shift=0.02 * diagonal)
+        saliency = rng.random(bunny_points.shape[0])
+        kept = sample_by_saliency(saliency, 0.1, rng=trial)
+        source = apply_transform(transform_true, bunny_points[kept])
+        transform_est, rmse = register(source, bunny_points)
+        errors = registration_errors(bunny_points[kept], transform_true, transform_est, diagonal=diagonal)
+        assert errors["residual_angle_deg"] < 0.1
+        assert errors["delta_theta_deg"] < 0.1
+        assert errors["rmse"] < 1e-4
+        assert rmse / diagonal < 1e-4
+        # The prepared target gives the same answer.
+        again = target.align(source)
+        np.testing.assert_allclose(again.transform, transform_est, atol=1e-12)
+        assert again.n_inliers == kept.size
+
+
+def test_icp_maps_source_onto_target_and_honours_init():
+    grid = np.stack(np.meshgrid(*[np.linspace(0.0, 1.0, 8)] * 3), axis=-1).reshape(-1, 3)
+    grid = grid * [1.0, 0.6, 0.3]  # anisotropic, so the rotation is well defined
+    transform_true = rotation_about_axis((0.2, 1.0, 0.4), 50.0, grid.mean(axis=0))
+    source = apply_transform(transform_true, grid)
+    inverse = np.linalg.inv(transform_true)
+    # A start 2 degrees off the answer, about another axis, converges to the answer.
+    init = rotation_about_axis((1.0, 0.0, 0.0), 2.0, grid.mean(axis=0)) @ inverse
+    transform_est, rmse = register(source, grid, init=init)
+    np.testing.assert_allclose(transform_est, inverse, atol=1e-8)
+    assert rmse < 1e-9
+    np.testing.assert_allclose(apply_transform(transform_est, source), grid, atol=1e-8)
+
+
+def test_icp_with_no_pair_within_the_correspondence_distance_reports_inf():
+    grid = np.stack(np.meshgrid(*[np.linspace(0.0, 1.0, 5)] * 3), axis=-1).reshape(-1, 3)
+    result = ICPTarget(grid).align(grid + [5.0, 0.0, 0.0], max_correspondence_distance=0.01)
+    assert result.rmse == np.inf and result.n_inliers == 0
+
+
+def test_icp_tightened_epsilon_beats_small_gicp_default(bunny_points):
+    """small_gicp's default epsilons (0.1 degree, 1e-3 scene units) stop early on the
+    bunny, whose diagonal is 0.27 units; ours go on to the exact answer."""
+    kept = sample_uniform(bunny_points.shape[0], 0.01, rng=1)
+    transform_true = rotation_about_axis((1, 1, 1), 20.0, bunny_points.mean(axis=0))
+    source = apply_transform(transform_true, bunny_points[kept])
+    target = ICPTarget(bunny_points)
+    tight = target.align(source)
+    loose = target.align(source, rotation_epsilon_deg=0.1, translation_epsilon=1e-3)
+    tight_error = registration_errors(bunny_points[kept], transform_true, tight.transform)["residual_angle_deg"]
+    loose_error = registration_errors(bunny_points[kept], transform_true, loose.transform)["residual_angle_deg"]
+    assert tight_error < 1e-6 and loose_error > 0.1
+    assert tight.iterations > loose.iterations
+
+
+def test_register_errors():
+    points = np.random.default_rng(0).random((50, 3))
+    with pytest.raises(ValueError, match=r"source must hold at least 3 point\(s\); got 2"):
+        register(points[:2], points)
+    with pytest.raises(ValueError, match=r"target must have shape \(n, 3\); got \(50, 2\)"):
+        register(points, points[:, :2])
+    with pytest.raises(ValueError, match=r"init must have shape \(4, 4\); got \(3, 3\)"):
+        register(points, points, init=np.eye(3))
+    with pytest.raises(ValueError, match=r"init must be a rotation"):
+        register(points, points, init=np.diag([2.0, 1.0, 1.0, 1.0]))
+    with pytest.raises(ValueError, match="max_correspondence_distance must be a finite number > 0; got 0.0"):
+        register(points, points, max_correspondence_distance=0.0)
+    with pytest.raises(ValueError, match="max_iterations must be an integer >= 1; got 0"):
+        register(points, points, max_iterations=0)
+    with pytest.raises(ValueError, match="rotation_epsilon_deg must be a finite number > 0"):
+        register(points, points, rotation_epsilon_deg=-1.0)
+    with pytest.raises(ValueError, match="source has 1 point"):
+        register(np.vstack([points, [np.nan, 0, 0]]), points)
+
+
+# ----------------------------------------------------------------- protocol
+
+
+def test_registration_errors_on_a_hand_made_case():
+    """Four points on the unit circle in z = 0; T = 90 degrees about z."""
+    square = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    transform_true = rotation_about_axis((0, 0, 1), 90.0)
+    # Undoing only 80 degrees leaves 10 degrees: each point is off by the chord 2 sin 5°.
+    estimate = rotation_about_axis((0, 0, 1), -80.0)
+    errors = registration_errors(square, transform_true, estimate)
+    chord = 2 * np.sin(np.radians(5.0))
+    diagonal = np.sqrt(8.0)  # bbox of the four points is 2 x 2 x 0
+    assert errors["rmse"] == pytest.approx(chord / diagonal, rel=1e-12)
+    assert errors["rmse_transform"] == pytest.approx(chord / diagonal, rel=1e-12)
+    assert errors["theta_true_deg"] == pytest.approx(90.0)
+    assert errors["theta_est_deg"] == pytest.approx(80.0)
+    assert errors["delta_theta_deg"] == pytest.approx(10.0)
+    assert errors["residual_angle_deg"] == pytest.approx(10.0)
+    assert errors["translation_error"] == pytest.approx(0.0, abs=1e-15)
+
+    # The right angle about a wrong axis: Δθ = 0, but two perpendicular quarter turns
+    # compose to a 120-degree rotation, which the residual reports.
+    wrong_axis = rotation_about_axis((1, 0, 0), -90.0)
+    errors = registration_errors(square, transform_true, wrong_axis)
+    assert errors["delta_theta_deg"] == pytest.approx(0.0, abs=1e-12)
+    assert errors["residual_angle_deg"] == pytest.approx(120.0)
+    # Brute force: the composed map sends each point somewhere; average the squares by hand.
+    moved = [wrong_axis[:3, :3] @ (transform_true[:3, :3] @ p) for p in square]
+    by_hand = np.sqrt(sum(float(np.sum((m - p) ** 2)) for m, p in zip(moved, square)) / 4) / diagonal
+    assert errors["rmse"] == pytest.approx(by_hand, rel=1e-12)
+
+    # A pure translation error of 0.1 with the exact rotation; a noisy source and a
+    # user-given diagonal.
+    shifted = rotation_about_axis((0, 0, 1), -90.0)
+    shifted[:3, 3] = [0.1, 0.0, 0.0]
+    noisy = apply_transform(transform_true, square) + [0.0, 0.0, 0.3]
+    errors = registration_errors(square, transform_true, shifted, source=noisy, diagonal=2.0)
+    assert errors["rmse_transform"] == pytest.approx(0.05)
+    assert errors["rmse"] == pytest.approx(np.hypot(0.1, 0.3) / 2.0)
+    assert errors["translation_error"] == pytest.approx(0.05)
+    assert errors["residual_angle_deg"] == pytest.approx(0.0, abs=1e-12)
+
+
+def test_registration_errors_errors():
+    square = np.eye(3)
+    with pytest.raises(ValueError, match=r"source must have the shape of source_original \(3, 3\); got \(2, 3\)"):
+        registration_errors(square, np.eye(4), np.eye(4), source=square[:2])
+    with pytest.raises(ValueError, match="source_original has a zero bbox diagonal; pass diagonal="):
+        registration_errors(np.zeros((2, 3)), np.eye(4), np.eye(4))
+    with pytest.raises(ValueError, match="diagonal must be a finite number > 0"):
+        registration_errors(square, np.eye(4), np.eye(4), diagonal=0.0)
+    with pytest.raises(ValueError, match=r"transform_est must have shape \(4, 4\)"):
+        registration_errors(square, np.eye(4), np.eye(3))
+
+
+def test_registration_trial_follows_the_protocol(bunny_points):
+    kept = sample_uniform(bunny_points.shape[0], 0.05, rng=0)
+    target = ICPTarget(bunny_points)
+    trial = registration_trial(bunny_points, kept, icp_target=target)
+    assert trial["n_points"] == bunny_points.shape[0] and trial["n_sampled"] == kept.size
+    # The paper's default: 20 degrees about (1, 1, 1) through the centroid of V.
+    expected = rotation_about_axis((1, 1, 1), 20.0, bunny_points.mean(axis=0))
+    np.testing.assert_allclose(trial["transform_true"], expected)
+    assert trial["theta_true_deg"] == pytest.approx(20.0)
+    assert trial["delta_theta_deg"] < 1e-6 and trial["residual_angle_deg"] < 1e-6
+    assert trial["rmse"] < 1e-8 and trial["icp_rmse"] < 1e-8
+    assert trial["icp_converged"]
+
+    # Noise of 0.2 % of the diagonal: the RMSE against the true positions includes the
+    # noise (about sqrt(3) sigma), the transform error is far smaller.
+    sigma = 0.002
+    noisy = registration_trial(bunny_points, kept, noise_sigma=sigma, rng=3, icp_target=target)
+    assert noisy["rmse"] == pytest.approx(np.sqrt(3) * sigma, rel=0.1)
+    assert noisy["rmse_transform"] < 0.2 * noisy["rmse"]
+    assert noisy["residual_angle_deg"] < 0.5
+    again = registration_trial(bunny_points, kept, noise_sigma=sigma, rng=3, icp_target=target)
+    assert again["rmse"] == noisy["rmse"]
+
+
+def test_registration_trial_errors(bunny_points):
+    points = bunny_points[:200]
+    with pytest.raises(ValueError, match=r"sample_indices must index points in \[0, 200\)"):
+        registration_trial(points, [0, 1, 200])
+    with pytest.raises(ValueError, match=r"sample_indices must not repeat a point; got 1 repeat\(s\)"):
+        registration_trial(points, [0, 1, 2, 2])
+    with pytest.raises(ValueError, match="sample_indices must be a non-empty"):
+        registration_trial(points, [])
+    with pytest.raises(TypeError, match="sample_indices must hold integer indices"):
+        registration_trial(points, [0.0, 1.0, 2.0])
+    with pytest.raises(ValueError, match="noise_sigma must be a finite number >= 0; got -0.1"):
+        registration_trial(points, [0, 1, 2], noise_sigma=-0.1)
+    with pytest.raises(TypeError, match="noise_sigma must be a number"):
+        registration_trial(points, [0, 1, 2], noise_sigma="0.1")
+    with pytest.raises(ValueError, match="icp_target must be built on the same points"):
+        registration_trial(points, [0, 1, 2], icp_target=ICPTarget(bunny_points[:100]))
+    with pytest.raises(TypeError, match="icp_target must be an ICPTarget"):
+        registration_trial(points, [0, 1, 2], icp_target=points)
