@@ -168,7 +168,6 @@ def test_tiles_with_halo_sum_to_full_histogram():
     radius, bins = 0.08, 50
     h_full, b = cch_histogram(pts, curv, radius=radius, bins=bins)
     s_full = cch_saliency(pts, curv, radius=radius, bins=bins)
-    pbar = inverted_pmf(h_full)
     h_sum = np.zeros_like(h_full)
     s_tiled = np.zeros(len(pts))
     edges = [0.0, 0.3, 0.55, 1.01]
@@ -177,9 +176,18 @@ def test_tiles_with_halo_sum_to_full_histogram():
         halo = (pts[:, 0] >= lo - radius) & (pts[:, 0] < hi + radius)
         grid = build_grid(pts[halo], radius)
         h_sum += partial_histogram(pts[centre], b[centre], grid, b[halo], bins)
-        s_tiled[centre] = partial_saliency(pts[centre], b[centre], grid, b[halo], pbar)
+        s_tiled[centre] = partial_saliency(pts[centre], b[centre], grid, b[halo], h_full)
     assert np.array_equal(h_sum, h_full)
     np.testing.assert_allclose(s_tiled, s_full, rtol=1e-12)
+
+
+def test_inverted_pmf_matches_equations_2_to_4():
+    h = np.array([[4, 1, 0], [1, 2, 0], [0, 0, 0]])
+    p = h / 8.0
+    t = 1.0 / 4
+    expected = np.where((p > 0) & (p <= t), t - p, 0.0)
+    np.testing.assert_allclose(inverted_pmf(h), expected, rtol=1e-15)
+    assert inverted_pmf(h)[0, 0] == 0.0  # P = 0.5 > T
 
 
 def test_single_point_and_all_equal_points():
