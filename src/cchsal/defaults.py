@@ -12,3 +12,6 @@ QEM_LAMBDA = 100.0
 QEM_ALPHA_PERCENTILE = 30.0
 #: Registration protocol (SPEC 5).
 REGISTRATION_ANGLE_DEG = 20.0
+#: CCH quantization used by the pipeline and the CLI. The paper's is "uniform";
+#: docs/curvature.md measures both with the default curvature estimator.
+DEFAULT_QUANTIZATION = "uniform"

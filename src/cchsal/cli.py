@@ -1,0 +1,380 @@
+"""The ``cchsal`` command line: a thin layer over the library.
+
+Each subcommand has an ``_add_<name>(subparsers)`` that declares its options and a
+``_run_<name>(args, ui)`` that calls the library. Exit codes: 0 ok, 1 bad input (a file,
+a value, a missing optional package), 2 internal error. Errors are one line on stderr,
+without a traceback unless ``CCHSAL_DEBUG=1``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from cchsal.errors import InputError
+
+EXIT_OK, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that exits with code 1 (bad input) on a usage error, not 2."""
+
+    def error(self, message):
+        self.print_usage(sys.stderr)
+        self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
+
+
+class UI:
+    """Progress and messages: rich on a terminal, quiet when piped or under --quiet."""
+
+    def __init__(self, quiet: bool = False):
+        self.quiet = quiet
+        self.interactive = (not quiet) and sys.stderr.isatty()
+        self._console = None
+        if self.interactive:
+            from rich.console import Console
+
+            self._console = Console(stderr=True)
+
+    @contextlib.contextmanager
+    def step(self, text: str):
+        """Show a spinner with ``text`` while the block runs (terminal only)."""
+        if self._console is None:
+            yield
+            return
+        with self._console.status(text):
+            t0 = time.perf_counter()
+            yield
+        self._console.log(f"{text} [dim]({time.perf_counter() - t0:.2f} s)[/dim]")
+
+    def say(self, text: str = ""):
+        """Results for the user, on stdout; suppressed by --quiet."""
+        if not self.quiet:
+            print(text)
+
+    def warn(self, text: str):
+        """A warning on stderr, also when piped (it is not progress)."""
+        print(f"cchsal: warning: {text}", file=sys.stderr)
+
+
+def _percent_or_fraction(text: str) -> float:
+    """'10%' -> 0.1, '0.1' -> 0.1."""
+    try:
+        value = float(text[:-1]) / 100.0 if text.endswith("%") else float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a fraction like 0.1 or a percentage like 10%; got {text!r}") from exc
+    return value
+
+
+def _bins_arg(text: str):
+    if text == "auto":
+        return None
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or an integer >= 1; got {text!r}") from exc
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or an integer >= 1; got {text!r}")
+    return value
+
+
+def _read(path: str, ui: UI, *, kind: str = "auto"):
+    from cchsal.io import mesh_problems, read
+
+    with ui.step(f"reading {path}"):
+        surface = read(path, kind=kind)
+    if surface.is_mesh:
+        problems = mesh_problems(surface.points, surface.faces)
+        found = {k: v for k, v in problems.items() if v and k != "unreferenced_vertices"}
+        if found:
+            listed = ", ".join(f"{v} {k.replace('_', ' ')}" for k, v in found.items())
+            ui.warn(f"{path}: {listed} (kept; they are skipped in the curvature sums)")
+    return surface
+
+
+def _check_output(out: str, inputs) -> None:
+    target = Path(out)
+    for path in inputs:
+        if Path(path).exists() and target.exists() and target.resolve() == Path(path).resolve():
+            raise InputError(f"{out}: the output would overwrite the input; choose another -o")
+    if target.parent and not target.parent.exists():
+        raise InputError(f"{out}: the folder {target.parent} does not exist")
+    from cchsal.io import WRITE_SUFFIXES
+
+    if target.suffix.lower() not in WRITE_SUFFIXES:
+        raise InputError(
+            f"{out}: unsupported output extension {target.suffix or '(none)'!r}; supported: {', '.join(WRITE_SUFFIXES)}"
+        )
+
+
+# --------------------------------------------------------------------------- saliency
+
+
+def _add_saliency_options(p: argparse.ArgumentParser) -> None:
+    from cchsal.defaults import DEFAULT_QUANTIZATION
+
+    p.add_argument("--method", choices=("cch", "lee"), default="cch", help="saliency method (default: cch)")
+    radius = p.add_mutually_exclusive_group()
+    radius.add_argument(
+        "--radius-frac", type=float, default=None, metavar="F",
+        help="CCH ball radius as a fraction of the bounding-box diagonal (default 0.04)",
+    )
+    radius.add_argument("--radius", type=float, default=None, metavar="R", help="CCH ball radius in model units")
+    p.add_argument("--bins", type=_bins_arg, default=None, metavar="auto|K", help="CCH bins (default auto: the paper's formula)")
+    p.add_argument(
+        "--curvature", default="auto",
+        choices=("auto", "quadric", "angle_defect", "cotangent"),
+        help="curvature estimator (default auto: quadric fit; angle_defect for CCH on meshes, cotangent for Lee)",
+    )
+    p.add_argument(
+        "--quantization", choices=("uniform", "clipped"), default=DEFAULT_QUANTIZATION,
+        help=f"CCH quantization (default {DEFAULT_QUANTIZATION}; 'uniform' is the paper's)",
+    )
+
+
+def _compute(surface, args, ui: UI):
+    from cchsal.pipeline import saliency_details
+
+    if args.radius_frac is not None and not args.radius_frac > 0:
+        raise InputError(f"--radius-frac must be > 0; got {args.radius_frac}")
+    if args.radius is not None and not args.radius > 0:
+        raise InputError(f"--radius must be > 0; got {args.radius}")
+    with ui.step(f"{args.method.upper()} saliency of {surface.n_points:,} points"):
+        try:
+            return saliency_details(
+                surface,
+                method=args.method,
+                curvature=args.curvature,
+                radius=args.radius,
+                radius_fraction=args.radius_frac,
+                bins=args.bins,
+                quantization=args.quantization,
+            )
+        except (ValueError, TypeError) as exc:
+            raise InputError(f"{surface.path}: {exc}") from exc
+
+
+def _summary(ui: UI, surface, result, out: str | None, seconds: float) -> None:
+    s = result.saliency
+    ui.say(f"input      {surface.path}: {surface.n_points:,} points" + (f", {len(surface.faces):,} faces" if surface.is_mesh else ""))
+    ui.say(f"method     {result.method} (curvature: {result.curvature_method})")
+    if result.method == "cch":
+        ui.say(f"radius     {result.radius:.6g}   bins {result.bins}   quantization {result.quantization}")
+    q = np.percentile(s, [0, 50, 90, 100])
+    ui.say(f"saliency   min {q[0]:.4g}  median {q[1]:.4g}  p90 {q[2]:.4g}  max {q[3]:.4g}  zero {np.mean(s == 0):.1%}")
+    if out:
+        ui.say(f"written    {out}")
+    ui.say(f"time       {seconds:.2f} s")
+
+
+def _default_output(path: str) -> str:
+    return f"{Path(path).stem}.saliency.ply"
+
+
+def _add_saliency(sub) -> None:
+    p = sub.add_parser(
+        "saliency",
+        help="compute the saliency of a mesh or point cloud",
+        description="Compute CCH (or Lee) saliency per vertex and write it out.",
+        epilog=(
+            "examples:\n"
+            "  cchsal saliency bunny.obj -o bunny-saliency.ply\n"
+            "  cchsal saliency scan.laz -o scan-saliency.laz --radius-frac 0.02\n"
+            "  cchsal saliency cow.obj -o cow.npy --method lee\n\n"
+            "The output format follows the suffix: .ply (faces, 'quality' scalar, colours),\n"
+            ".npy/.csv (the values alone), .las/.laz (extra dimension 'saliency'), .xyz/.txt.\n"
+            "Without -o, writes <input stem>.saliency.ply in the current folder."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("input", help="mesh (.obj .ply .off .stl) or point cloud (.ply .xyz .pts .txt .csv .npy .las .laz)")
+    p.add_argument("-o", "--output", default=None, help="output file; format from the suffix")
+    _add_saliency_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress or summary")
+    p.set_defaults(run=_run_saliency)
+
+
+def _write_result(out: str, surface, values, ui: UI, name: str = "saliency") -> None:
+    from cchsal.io import write, write_scalar
+
+    with ui.step(f"writing {out}"):
+        if Path(out).suffix.lower() in (".npy", ".csv"):
+            write_scalar(out, values, name=name)
+        else:
+            write(out, surface, quality=values, name=name)
+
+
+def _run_saliency(args, ui: UI) -> int:
+    out = args.output or _default_output(args.input)
+    _check_output(out, [args.input])
+    t0 = time.perf_counter()
+    surface = _read(args.input, ui)
+    result = _compute(surface, args, ui)
+    _write_result(out, surface, result.saliency, ui)
+    _summary(ui, surface, result, out, time.perf_counter() - t0)
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- info
+
+
+def _add_info(sub) -> None:
+    p = sub.add_parser(
+        "info",
+        help="describe a mesh or point cloud and its CCH parameters",
+        description="Points, faces, bounding box, diameter, the CCH bins and the neighbour counts at the radius.",
+        epilog="example:\n  cchsal info bunny.obj --radius-frac 0.04",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("input")
+    radius = p.add_mutually_exclusive_group()
+    radius.add_argument("--radius-frac", type=float, default=None, metavar="F", help="default 0.04")
+    radius.add_argument("--radius", type=float, default=None, metavar="R")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(run=_run_info)
+
+
+def _run_info(args, ui: UI) -> int:
+    from cchsal._validate import bbox_diagonal
+    from cchsal.cch import bins_for
+    from cchsal.defaults import RADIUS_FRACTION
+    from cchsal.io import mesh_problems
+    from cchsal.neighbors import neighbor_counts
+
+    surface = _read(args.input, ui)
+    points = surface.points
+    diagonal = bbox_diagonal(points)
+    if args.radius is not None:
+        radius = args.radius
+    else:
+        radius = (args.radius_frac if args.radius_frac is not None else RADIUS_FRACTION) * diagonal
+    if not radius > 0:
+        raise InputError(f"{args.input}: the radius must be > 0; got {radius} (are all points equal?)")
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    print(f"file        {surface.path}")
+    print(f"points      {len(points):,}")
+    if surface.is_mesh:
+        print(f"faces       {len(surface.faces):,}")
+        problems = mesh_problems(points, surface.faces)
+        print("mesh        " + ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in problems.items()))
+    else:
+        print("faces       none (point cloud)")
+    if surface.attributes:
+        print(f"attributes  {', '.join(sorted(surface.attributes))}")
+    print(f"bbox min    {lo[0]:.6g} {lo[1]:.6g} {lo[2]:.6g}")
+    print(f"bbox max    {hi[0]:.6g} {hi[1]:.6g} {hi[2]:.6g}")
+    print(f"diameter    {diagonal:.6g} (bounding-box diagonal)")
+    print(f"bins k      {bins_for(len(points))}")
+    with ui.step("counting neighbours"):
+        counts = neighbor_counts(points, radius)
+    q = np.percentile(counts, [0, 50, 100])
+    print(f"radius      {radius:.6g}")
+    print(
+        f"neighbours  min {q[0]:.0f}  median {q[1]:.0f}  mean {counts.mean():.1f}  max {q[2]:.0f}  "
+        f"(ordered pairs {counts.sum():,}, self included)"
+    )
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- demo
+
+
+def sample_model_path() -> Path:
+    """The Stanford bunny shipped with the repository (tests/data)."""
+    here = Path(__file__).resolve()
+    for base in (here.parent / "data", here.parents[2] / "tests" / "data"):
+        candidate = base / "stanford-bunny.obj"
+        if candidate.exists():
+            return candidate
+    raise InputError(
+        "the sample model stanford-bunny.obj was not found (it ships in the repository's tests/data; "
+        "run the demo from a source checkout)"
+    )
+
+
+def _add_demo(sub) -> None:
+    p = sub.add_parser(
+        "demo",
+        help="run CCH saliency on the shipped Stanford bunny",
+        description="Compute CCH saliency of the Stanford bunny shipped in the repository and write a coloured PLY.",
+        epilog="example:\n  cchsal demo -o bunny-saliency.ply   # then open it in MeshLab or CloudCompare",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("-o", "--output", default="bunny-saliency.ply", help="default: bunny-saliency.ply")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(run=_run_demo)
+
+
+def _run_demo(args, ui: UI) -> int:
+    model = str(sample_model_path())
+    args.input = model
+    args.method, args.curvature, args.radius, args.radius_frac, args.bins = "cch", "auto", None, None, None
+    from cchsal.defaults import DEFAULT_QUANTIZATION
+
+    args.quantization = DEFAULT_QUANTIZATION
+    _check_output(args.output, [model])
+    t0 = time.perf_counter()
+    surface = _read(model, ui)
+    result = _compute(surface, args, ui)
+    _write_result(args.output, surface, result.saliency, ui)
+    _summary(ui, surface, result, args.output, time.perf_counter() - t0)
+    ui.say(f"open {args.output} in MeshLab or CloudCompare: the 'quality' scalar field is the saliency")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- main
+
+#: Subcommand builders, in the order --help lists them. Other modules' commands are
+#: added by the functions below as they land.
+_COMMANDS = [_add_saliency, _add_info, _add_demo]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from cchsal import __version__
+
+    parser = _Parser(
+        prog="cchsal",
+        description="Surface saliency of meshes and point clouds with curvature co-occurrence histograms.",
+        epilog="example:\n  cchsal saliency bunny.obj -o bunny-saliency.ply\n\nRun 'cchsal COMMAND --help' for each command.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"cchsal {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    for add in _COMMANDS:
+        add(sub)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the CLI; returns the exit code (0 ok, 1 bad input, 2 internal error)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return EXIT_INPUT
+    ui = UI(quiet=getattr(args, "quiet", False))
+    try:
+        return args.run(args, ui)
+    except InputError as exc:
+        print(f"cchsal: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except ImportError as exc:
+        print(f"cchsal: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("cchsal: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:  # noqa: BLE001 - the CLI's last line of defence: no traceback
+        if os.environ.get("CCHSAL_DEBUG"):
+            raise
+        print(
+            f"cchsal: internal error: {type(exc).__name__}: {exc} (set CCHSAL_DEBUG=1 for the traceback)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL

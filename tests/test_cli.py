@@ -1,0 +1,159 @@
+"""The CLI end to end, through a subprocess as a user runs it, and its error paths."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cchsal.cli import main
+from cchsal.io import read
+
+DATA = Path(__file__).parent / "data"
+COW = DATA / "cow.obj"
+
+
+def run(*args, cwd=None):
+    env = dict(os.environ)
+    env.pop("CCHSAL_DEBUG", None)
+    return subprocess.run(
+        [sys.executable, "-m", "cchsal", *map(str, args)], capture_output=True, text=True, cwd=cwd, env=env
+    )
+
+
+def test_saliency_end_to_end_writes_ply_with_quality(tmp_path):
+    out = tmp_path / "cow-saliency.ply"
+    proc = run("saliency", COW, "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "bins 931" in proc.stdout
+    surface = read(out)
+    assert surface.points.shape == (2903, 3) and surface.faces.shape == (5804, 3)
+    quality = surface.attributes["quality"]
+    assert quality.shape == (2903,) and np.isfinite(quality).all() and quality.max() > 0
+
+
+def test_saliency_npy_matches_library(tmp_path):
+    from cchsal.pipeline import saliency
+
+    out = tmp_path / "s.npy"
+    assert main(["saliency", str(COW), "-o", str(out), "--quiet", "--radius-frac", "0.05"]) == 0
+    np.testing.assert_allclose(np.load(out), saliency(COW, radius_fraction=0.05), rtol=1e-12)
+
+
+def test_lee_method_through_cli(tmp_path):
+    pytest.importorskip("cchsal.lee")
+    out = tmp_path / "lee.npy"
+    assert main(["saliency", str(COW), "-o", str(out), "--method", "lee", "--quiet"]) == 0
+    assert np.load(out).shape == (2903,)
+
+
+def test_quiet_prints_nothing(tmp_path):
+    proc = run("saliency", COW, "-o", tmp_path / "q.ply", "--quiet")
+    assert proc.returncode == 0 and proc.stdout == "" and proc.stderr == ""
+
+
+def test_info_reports_bins_and_neighbours():
+    proc = run("info", COW)
+    assert proc.returncode == 0, proc.stderr
+    assert "points      2,903" in proc.stdout and "bins k      931" in proc.stdout
+    assert "neighbours" in proc.stdout
+
+
+def test_default_output_in_current_folder(tmp_path):
+    proc = run("saliency", COW, "--quiet", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "cow.saliency.ply").exists()
+
+
+@pytest.mark.parametrize("command", ["saliency", "info", "demo"])
+def test_every_command_has_help_with_example(command):
+    proc = run(command, "--help")
+    assert proc.returncode == 0
+    assert "example" in proc.stdout
+
+
+def _bad(tmp_path, name, content):
+    path = tmp_path / name
+    path.write_bytes(content)
+    return path
+
+
+@pytest.mark.parametrize(
+    "name, content, message",
+    [
+        ("missing.obj", None, "no such file"),
+        ("empty.ply", b"", "empty"),
+        ("nan.xyz", b"0 0 0\n1 nan 0\n0 1 0\n", "NaN or infinite"),
+        ("garbage.off", b"OFF\n3 1 0\n0 0 0\n1 x 0\n", ""),
+        ("trunc.ply", b"ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\n"
+         b"property float y\nproperty float z\nend_header\n" + b"\0" * 40, "truncat"),
+        ("model.abc", b"1 2 3\n", "unsupported file extension"),
+    ],
+)
+def test_bad_files_give_one_line_and_exit_1(tmp_path, name, content, message):
+    path = tmp_path / name if content is None else _bad(tmp_path, name, content)
+    out = tmp_path / "out.ply"
+    proc = run("saliency", path, "-o", out)
+    assert proc.returncode == 1, (proc.stdout, proc.stderr)
+    assert "Traceback" not in proc.stderr
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and name in lines[0] and message.lower() in lines[0].lower()
+    assert not out.exists()
+    assert not list(tmp_path.glob("*.tmp*"))
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (b"0 0 0\n", "needs at least 6 points; got 1"),  # a single point
+        (b"1 1 1\n" * 10, "all points are equal"),
+    ],
+)
+def test_degenerate_clouds(tmp_path, content, message):
+    path = _bad(tmp_path, "c.xyz", content)
+    proc = run("saliency", path, "-o", tmp_path / "o.npy")
+    assert proc.returncode == 1
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "o.npy").exists()
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--radius", "0"], "--radius must be > 0"),
+        (["--radius", "-2"], "--radius must be > 0"),
+        (["--radius-frac", "0"], "--radius-frac must be > 0"),
+        (["--bins", "zero"], "expected 'auto' or an integer"),
+        (["--quantization", "log"], "invalid choice"),
+    ],
+)
+def test_bad_options_exit_1(tmp_path, args, message):
+    proc = run("saliency", COW, "-o", tmp_path / "o.ply", *args)
+    assert proc.returncode == 1
+    assert message in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "o.ply").exists()
+
+
+def test_output_never_overwrites_input(tmp_path):
+    copy = tmp_path / "m.ply"
+    assert main(["saliency", str(COW), "-o", str(copy), "--quiet"]) == 0
+    before = copy.read_bytes()
+    proc = run("saliency", copy, "-o", copy)
+    assert proc.returncode == 1 and "overwrite the input" in proc.stderr
+    assert copy.read_bytes() == before
+
+
+def test_failed_run_keeps_existing_output(tmp_path):
+    out = tmp_path / "o.ply"
+    out.write_bytes(b"precious")
+    proc = run("saliency", tmp_path / "nope.obj", "-o", out)
+    assert proc.returncode == 1
+    assert out.read_bytes() == b"precious"
+
+
+def test_unsupported_output_suffix(tmp_path):
+    proc = run("saliency", COW, "-o", tmp_path / "o.docx")
+    assert proc.returncode == 1 and "unsupported output extension" in proc.stderr
