@@ -1,0 +1,1 @@
+"""Reproductions of the paper's figures, Table 1 and experiments (see ``cchsal reproduce``)."""
