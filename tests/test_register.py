@@ -524,3 +524,112 @@ def test_registration_trial_errors(bunny_points):
         registration_trial(points, [0, 1, 2], icp_target=ICPTarget(bunny_points[:100]))
     with pytest.raises(TypeError, match="icp_target must be an ICPTarget"):
         registration_trial(points, [0, 1, 2], icp_target=points)
+
+
+# ----------------------------------------------------------------- the experiment
+
+
+def test_random_axes_start_with_the_paper_axis_and_are_reproducible():
+    from cchsal.experiments.registration import random_axes
+
+    axes = random_axes(6, seed=3)
+    np.testing.assert_allclose(axes[0], np.ones(3) / np.sqrt(3))
+    np.testing.assert_allclose(np.linalg.norm(axes, axis=1), 1.0)
+    np.testing.assert_array_equal(axes, random_axes(6, seed=3))
+    assert len({tuple(a) for a in axes}) == 6
+
+
+def test_failure_onsets_on_a_hand_made_summary():
+    from cchsal.experiments.registration import _failure_onsets
+
+    def entry(fraction, failed):
+        return {"model": "m", "variant": "hard", "angle_deg": 45.0, "sampler": "s", "fraction": fraction,
+                "n_failed": failed, "n_trials": 4}  # fmt: skip
+
+    # Failures at 1 % and 5 % (not at 2 %): the largest failing P is 5 %, reliable from 10 %.
+    summary = [entry(0.5, 0), entry(0.01, 2), entry(0.02, 0), entry(0.05, 1), entry(0.1, 0)]
+    (onset,) = _failure_onsets(summary)
+    assert onset["largest_failing_fraction"] == 0.05
+    assert onset["reliable_from_fraction"] == 0.1
+    assert (onset["failed_trials"], onset["trials"]) == (3, 20)
+    (never,) = _failure_onsets([entry(0.01, 0), entry(0.5, 0)])
+    assert never["largest_failing_fraction"] is None and never["reliable_from_fraction"] == 0.01
+    (always,) = _failure_onsets([entry(0.01, 1), entry(0.5, 1)])
+    assert always["largest_failing_fraction"] == 0.5 and always["reliable_from_fraction"] is None
+
+
+def test_registration_experiment_runs_end_to_end_on_a_small_mesh(tmp_path):
+    import csv
+
+    pytest.importorskip("matplotlib")
+    from cchsal.experiments.registration import MAIN_SAMPLERS, run_registration_experiment
+    igl = pytest.importorskip("igl")
+    mesh = DATA / "cow.obj"
+    points, _ = igl.read_triangle_mesh(str(mesh))
+    fractions, trials = (0.1, 0.5), 2
+    result = run_registration_experiment(
+        models=[str(mesh)], out_dir=tmp_path / "out", fractions=fractions, trials=trials, hard_angles=(30.0,)
+    )
+    for key in ("trials", "summary", "failures", "tables", "fig9", "sweep"):
+        assert result.files[key].exists() and result.files[key].stat().st_size > 0
+
+    with open(result.files["trials"]) as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == len(result.trials)
+    clean = {r["sampler"] for r in rows if r["variant"] == "clean"}
+    hard = {r["sampler"] for r in rows if r["variant"] == "hard"}
+    assert {"uniform", "voxel"} <= clean and hard == clean & set(MAIN_SAMPLERS)
+    assert len(rows) == (len(clean) + len(hard)) * len(fractions) * trials
+    for row in rows:
+        if row["sampler"] != "voxel":
+            assert int(row["n_sampled"]) == sample_count(len(points), float(row["fraction"]))
+        assert row["failed"] == str(float(row["residual_angle_deg"]) > 1.0)
+    # The summary is the mean over the trial rows.
+    for entry in result.summary:
+        values = [float(r["residual_angle_deg"]) for r in rows
+                  if (r["variant"], r["sampler"], float(r["fraction"]), float(r["angle_deg"]))
+                  == (entry["variant"], entry["sampler"], entry["fraction"], entry["angle_deg"])]  # fmt: skip
+        assert len(values) == entry["n_trials"] == trials
+        assert entry["residual_angle_deg_mean"] == pytest.approx(np.mean(values))
+    # Clean 20-degree trials at 50 % recover the transform exactly, whatever the sampler.
+    exact = [float(r["residual_angle_deg"]) for r in rows if r["variant"] == "clean" and r["fraction"] == "0.5"]
+    assert max(exact) < 1e-6
+    assert "| P |" in result.files["tables"].read_text()
+
+
+# ----------------------------------------------------------------- the CLI
+
+
+def test_cli_sample_keeps_the_chosen_points_with_their_attributes(tmp_path):
+    from cchsal.cli import main
+    from cchsal.io import read
+    from cchsal.pipeline import saliency
+
+    source = DATA / "horse.ply"  # has normals, which must follow the points
+    out = tmp_path / "horse-5pc.ply"
+    assert main(["sample", str(source), "-o", str(out), "--keep", "5%", "--mode", "top", "--quiet"]) == 0
+    original, kept = read(str(source)), read(str(out))
+    expected = sample_by_saliency(saliency(original), 0.05, mode="top")
+    np.testing.assert_array_equal(kept.attributes["source_index"], expected)
+    np.testing.assert_array_equal(kept.points, original.points[expected])
+    np.testing.assert_allclose(kept.attributes["normals"], original.attributes["normals"][expected], atol=1e-6)
+    assert kept.faces is None
+
+
+def test_cli_sample_rejects_a_bad_keep(tmp_path, capsys):
+    from cchsal.cli import main
+
+    out = str(tmp_path / "x.ply")
+    assert main(["sample", str(DATA / "cow.obj"), "-o", out, "--keep", "0%"]) == 1
+    assert "--keep must be in (0, 100%]; got 0" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:  # argparse's usage error, exit code 1
+        main(["sample", str(DATA / "cow.obj"), "-o", out, "--keep", "ten"])
+    assert exit_info.value.code == 1
+    assert "expected a fraction like 0.1 or a percentage like 10%" in capsys.readouterr().err
+
+
+def test_cli_experiment_registration_rejects_an_unknown_model(tmp_path, capsys):
+    from cchsal.cli import main
+
+    assert main(["experiment", "registration", "--models", "dragon", "--out", str(tmp_path)]) == 1
+    assert "dragon: not one of cow, bunny, horse and no such file" in capsys.readouterr().err

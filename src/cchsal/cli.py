@@ -328,11 +328,147 @@ def _run_demo(args, ui: UI) -> int:
     return EXIT_OK
 
 
+# --------------------------------------------------------------------------- sample
+
+
+def _add_sample(sub) -> None:
+    p = sub.add_parser(
+        "sample",
+        help="keep a fraction of the points, chosen by saliency",
+        description=(
+            "Compute the saliency, keep a fraction of the points chosen by it (the paper's D(V), "
+            "III-B) and write them as a point cloud with their attributes, their saliency and "
+            "their index in the input."
+        ),
+        epilog=(
+            "examples:\n"
+            "  cchsal sample bunny.obj -o bunny-10pc.ply --keep 10%\n"
+            "  cchsal sample scan.laz -o scan-top.laz --keep 0.05 --mode top --method lee\n\n"
+            "--mode weighted (default) draws without replacement with probability proportional to\n"
+            "saliency (seeded by --seed); --mode top keeps the most salient points. The output keeps\n"
+            "the input's order and per-point attributes; in PLY it adds 'quality' (the saliency)\n"
+            "and 'source_index' (the point's index in the input)."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("input", help="mesh or point cloud, as for 'cchsal saliency'")
+    p.add_argument("-o", "--output", required=True, help="output point cloud; format from the suffix")
+    p.add_argument(
+        "--keep", type=_percent_or_fraction, required=True, metavar="P",
+        help="fraction of the points to keep: 10%% or 0.1",
+    )  # fmt: skip
+    p.add_argument("--mode", choices=("weighted", "top"), default="weighted", help="default: weighted")
+    p.add_argument("--seed", type=int, default=0, help="seed of --mode weighted (default 0)")
+    _add_saliency_options(p)
+    p.add_argument("--quiet", action="store_true", help="no progress or summary")
+    p.set_defaults(run=_run_sample)
+
+
+def _subset_las(source, indices):
+    """The laspy.LasData of the kept points, so that a LAS output keeps their records."""
+    if source is None or not hasattr(source, "points") or not hasattr(source, "header"):
+        return None
+    import laspy
+
+    return laspy.LasData(source.header.copy(), points=source.points[indices].copy())
+
+
+def _run_sample(args, ui: UI) -> int:
+    from cchsal.io import Surface, write
+    from cchsal.register import sample_by_saliency
+
+    if not 0 < args.keep <= 1:
+        raise InputError(f"--keep must be in (0, 100%]; got {args.keep:g} ({100 * args.keep:g}%)")
+    _check_output(args.output, [args.input])
+    t0 = time.perf_counter()
+    surface = _read(args.input, ui)
+    result = _compute(surface, args, ui)
+    indices = sample_by_saliency(result.saliency, args.keep, mode=args.mode, rng=args.seed)
+    attributes = {name: np.asarray(values)[indices] for name, values in surface.attributes.items()}
+    if "source_index" not in attributes:
+        attributes["source_index"] = indices
+    kept = Surface(surface.points[indices], None, attributes, surface.path, _subset_las(surface.source, indices))
+    with ui.step(f"writing {args.output}"):
+        write(args.output, kept, quality=result.saliency[indices], name="saliency")
+    _summary(ui, surface, result, None, time.perf_counter() - t0)
+    ui.say(f"kept       {len(indices):,} of {surface.n_points:,} points ({args.mode}, {100 * args.keep:g}%)")
+    ui.say(f"written    {args.output}")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------- experiment
+
+
+def _add_experiment_registration(experiments) -> None:
+    p = experiments.add_parser(
+        "registration",
+        help="ICP registration of saliency-sampled points (paper III-B, Fig. 9)",
+        description=(
+            "Sample each model by CCH, Lee, uniform random and voxel grid, rotate the sample and "
+            "register it back with ICP; write CSV tables, Markdown tables and Fig. 9-style plots."
+        ),
+        epilog=(
+            "examples:\n"
+            "  cchsal experiment registration --out report/registration           # ~10-15 min\n"
+            "  cchsal experiment registration --quick --out /tmp/registration      # < 1 min"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", default="report/registration", help="output folder (default report/registration)")
+    p.add_argument("--quick", action="store_true", help="cow only, 4 fractions, 3 axes, 45-degree hard case")
+    p.add_argument("--models", nargs="+", default=None, metavar="MODEL", help="cow, bunny, horse or mesh paths")
+    p.add_argument("--fractions", nargs="+", type=_percent_or_fraction, default=None, metavar="P", help="e.g. 1%% 10%% 50%%")
+    p.add_argument("--trials", type=int, default=None, help="axes per setting (default: per model, see the docs)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(run=_run_experiment_registration)
+
+
+def _run_experiment_registration(args, ui: UI) -> int:
+    from cchsal.experiments.registration import MODEL_FILES, run_registration_experiment
+
+    for model in args.models or ():
+        if model not in MODEL_FILES and not Path(model).exists():
+            raise InputError(f"{model}: not one of {', '.join(MODEL_FILES)} and no such file")
+    for fraction in args.fractions or ():
+        if not 0 < fraction <= 1:
+            raise InputError(f"--fractions must be in (0, 100%]; got {fraction:g}")
+    if args.trials is not None and args.trials < 1:
+        raise InputError(f"--trials must be >= 1; got {args.trials}")
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    result = run_registration_experiment(
+        models=args.models, out_dir=args.out, fractions=args.fractions, quick=args.quick,
+        trials=args.trials, seed=args.seed, plots=not args.no_plots, progress=progress,
+    )  # fmt: skip
+    for note in result.notes:
+        ui.say(f"note       {note}")
+    for name, path in result.files.items():
+        ui.say(f"written    {path} ({name})")
+    ui.say(f"time       {result.seconds:.0f} s")
+    return EXIT_OK
+
+
+#: `cchsal experiment <name>` builders; other experiments add theirs here.
+_EXPERIMENTS = [_add_experiment_registration]
+
+
+def _add_experiment(sub) -> None:
+    p = sub.add_parser(
+        "experiment",
+        help="run one of the paper's experiments",
+        description="Reproduce an experiment of the paper; each writes its tables and plots to --out.",
+    )
+    experiments = p.add_subparsers(dest="experiment", metavar="EXPERIMENT", parser_class=_Parser, required=True)
+    for add in _EXPERIMENTS:
+        add(experiments)
+
+
 # --------------------------------------------------------------------------- main
 
 #: Subcommand builders, in the order --help lists them. Other modules' commands are
 #: added by the functions below as they land.
-_COMMANDS = [_add_saliency, _add_info, _add_demo]
+_COMMANDS = [_add_saliency, _add_info, _add_demo, _add_sample, _add_experiment]
 
 
 def build_parser() -> argparse.ArgumentParser:
