@@ -464,11 +464,52 @@ def _add_experiment(sub) -> None:
         add(experiments)
 
 
+# --------------------------------------------------------------------------- reproduce
+
+
+def _add_reproduce(sub) -> None:
+    from cchsal.experiments.reproduce import STEPS
+
+    p = sub.add_parser(
+        "reproduce",
+        help="remake every figure and table of the paper into an HTML/Markdown report",
+        description=(
+            "Run the figure functions and experiments and write OUT/index.html and OUT/index.md, each "
+            "result beside the paper's caption and numbers, with its parameters, run time and command."
+        ),
+        epilog=(
+            "examples:\n"
+            "  cchsal reproduce --out report --quick        # a few minutes\n"
+            "  cchsal reproduce --out report                # everything, full size\n"
+            "  cchsal reproduce --out report --only fig3 fig5\n\n"
+            f"steps: {', '.join(STEPS)}"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", default="report", help="output folder (default: report)")
+    p.add_argument("--quick", action="store_true", help="smaller inputs and fewer trials")
+    p.add_argument("--only", nargs="+", default=None, metavar="STEP", choices=list(STEPS), help="run only these steps")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(run=_run_reproduce)
+
+
+def _run_reproduce(args, ui: UI) -> int:
+    from cchsal.experiments.reproduce import reproduce
+
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    results = reproduce(args.out, quick=args.quick, only=args.only, progress=progress)
+    failed = [r for r in results if r.status != "ok"]
+    for r in results:
+        ui.say(f"{r.name:9s} {r.status}  ({r.seconds:.1f} s)")
+    ui.say(f"written    {Path(args.out) / 'index.html'} and index.md")
+    return EXIT_INTERNAL if failed else EXIT_OK
+
+
 # --------------------------------------------------------------------------- main
 
 #: Subcommand builders, in the order --help lists them. Other modules' commands are
 #: added by the functions below as they land.
-_COMMANDS = [_add_saliency, _add_info, _add_demo, _add_sample, _add_experiment]
+_COMMANDS = [_add_saliency, _add_info, _add_demo, _add_sample, _add_experiment, _add_reproduce]
 
 
 def build_parser() -> argparse.ArgumentParser:
