@@ -346,6 +346,8 @@ def render(
     bar_title: str = "saliency",
     show_bar: bool = True,
     point_size=None,
+    edges: bool = False,
+    frame=None,
     backend: str = "auto",
 ) -> np.ndarray:
     """Draw a mesh or a point cloud coloured by a per-point value, off screen.
@@ -384,6 +386,11 @@ def render(
     point_size : float, optional
         Splat diameter in pixels for point clouds; default from the number of points and
         the panel size.
+    edges : bool
+        Draw the mesh edges too (to show the triangles of a simplified mesh).
+    frame : (m, 3) float, optional
+        Points whose extent the camera frames, instead of ``points``: panels of a subset
+        or of a simplified copy then line up with the panel of the whole model.
     backend : {"auto", "pyvista", "matplotlib"}
         ``"auto"``: pyvista, and if it is missing or fails, the matplotlib fallback with a
         ``RuntimeWarning`` saying so, for at most :data:`FALLBACK_MAX_ELEMENTS` faces (or
@@ -429,13 +436,14 @@ def render(
     one_of(backend, "backend", BACKENDS)
     if point_size is not None:
         point_size = positive(point_size, "point_size")
+    frame = points if frame is None else as_points(frame, "frame")
     limits = color_limits(scalar, clim) if scalar is not None else None
     if scalar is not None:
         colormap(cmap, np.zeros(1))  # reject a bad cmap before any drawing starts
     job = dict(
         points=points, faces=faces, scalar=scalar, cameras=cameras, layout=layout, size=size, cmap=cmap,
         limits=limits, bar_title=str(bar_title), show_bar=bool(show_bar) and scalar is not None,
-        point_size=point_size,
+        point_size=point_size, edges=bool(edges) and faces is not None, frame=frame,
     )  # fmt: skip
     if backend == "matplotlib":
         return _render_matplotlib(**job)
@@ -468,7 +476,9 @@ def _import_pyvista():
     return _optional.require("pyvista", "Rendering")
 
 
-def _render_pyvista(*, points, faces, scalar, cameras, layout, size, cmap, limits, bar_title, show_bar, point_size):
+def _render_pyvista(
+    *, points, faces, scalar, cameras, layout, size, cmap, limits, bar_title, show_bar, point_size, edges, frame
+):
     pv = _import_pyvista()
     rows, cols = layout
     bar_px, panel_w, panel_h = _panels(size, layout, show_bar)
@@ -488,7 +498,7 @@ def _render_pyvista(*, points, faces, scalar, cameras, layout, size, cmap, limit
         splat = point_size or _auto_point_size(len(points), panel_w, panel_h)
         style = dict(style="points", render_points_as_spheres=True, point_size=splat)
     else:
-        style = dict(smooth_shading=True)
+        style = dict(smooth_shading=True, show_edges=edges, edge_color=(0.15, 0.15, 0.15), line_width=0.6)
     if scalar is not None:
         table = np.empty((256, 4), dtype=np.uint8)
         table[:, :3] = np.round(colormap(cmap, np.linspace(0.0, 1.0, 256)) * 255)
@@ -511,7 +521,7 @@ def _render_pyvista(*, points, faces, scalar, cameras, layout, size, cmap, limit
             plotter.subplot(index // cols, index % cols)
             plotter.set_background("white")
             actor = plotter.add_mesh(surface, ambient=0.25, diffuse=0.75, specular=0.1, **style, **paint)
-            focal, position, scale, _ = _camera(points, direction, view_up, panel_w / panel_h)
+            focal, position, scale, _ = _camera(frame, direction, view_up, panel_w / panel_h)
             camera = plotter.camera
             camera.enable_parallel_projection()
             camera.focal_point = focal
@@ -525,12 +535,17 @@ def _render_pyvista(*, points, faces, scalar, cameras, layout, size, cmap, limit
             title = bar_title + note
             font = _bar_font(size, bar_px, title)
             bar = plotter.add_scalar_bar(
-                title=title, mapper=actor.mapper, vertical=True, color="black", fmt="%.3g",
-                position_x=0.04, position_y=0.06, width=0.92, height=0.72, n_labels=5,
+                title="cchsal-bar", mapper=actor.mapper, vertical=True, color="black", fmt="%.3g",
+                position_x=0.04, position_y=0.06, width=0.92, height=0.74, n_labels=5,
                 unconstrained_font_size=True, title_font_size=font, label_font_size=font,
                 bold=False, font_family="arial",
             )  # fmt: skip
             bar.SetBarRatio(0.22)  # the rest of the actor's width holds the labels
+            # VTK sizes a bar's title for one line and lets a second one run into the top
+            # label: draw the title as its own text above the bar instead.
+            bar.SetTitle("")
+            top = 0.06 + 0.74 + 0.9 * font / size[1]  # above the bar and its top label
+            plotter.renderer.AddViewProp(_title_actor(title, font, top))
         image = plotter.screenshot(return_img=True)
     finally:
         plotter.close()
@@ -542,7 +557,26 @@ def _render_pyvista(*, points, faces, scalar, cameras, layout, size, cmap, limit
     return image
 
 
-def _render_matplotlib(*, points, faces, scalar, cameras, layout, size, cmap, limits, bar_title, show_bar, point_size):
+def _title_actor(text: str, font: int, bottom: float):
+    """A centred text whose last line sits at ``bottom`` (normalized viewport height)."""
+    from vtkmodules.vtkRenderingCore import vtkTextActor
+
+    actor = vtkTextActor()
+    actor.SetInput(text)
+    prop = actor.GetTextProperty()
+    prop.SetFontSize(font)
+    prop.SetColor(0.0, 0.0, 0.0)
+    prop.SetFontFamilyToArial()
+    prop.SetJustificationToCentered()
+    prop.SetVerticalJustificationToBottom()
+    actor.GetPositionCoordinate().SetCoordinateSystemToNormalizedViewport()
+    actor.GetPositionCoordinate().SetValue(0.5, bottom)
+    return actor
+
+
+def _render_matplotlib(
+    *, points, faces, scalar, cameras, layout, size, cmap, limits, bar_title, show_bar, point_size, edges, frame
+):
     matplotlib = _optional.require("matplotlib", "Rendering without pyvista")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.collections import PolyCollection
@@ -562,7 +596,7 @@ def _render_matplotlib(*, points, faces, scalar, cameras, layout, size, cmap, li
             (col * panel_w / width, 1.0 - (row + 1) * panel_h / height, panel_w / width, panel_h / height)
         )
         axes.set_axis_off()
-        focal, _, half_height, screen_right = _camera(points, direction, view_up, panel_w / panel_h)
+        focal, _, half_height, screen_right = _camera(frame, direction, view_up, panel_w / panel_h)
         relative = points - focal
         u, v, depth = relative @ screen_right, relative @ view_up, relative @ direction
         half_width = half_height * panel_w / panel_h
@@ -579,8 +613,9 @@ def _render_matplotlib(*, points, faces, scalar, cameras, layout, size, cmap, li
             order = np.argsort(depth[faces].mean(axis=1), kind="stable")  # far (small depth) first
             polygons = np.stack([u[faces], v[faces]], axis=-1)[order]
             # Edges in the face colour hide the anti-aliasing seams between faces.
+            edge_colors = (0.15, 0.15, 0.15) if edges else shade[order]
             axes.add_collection(
-                PolyCollection(polygons, facecolors=shade[order], edgecolors=shade[order], linewidths=0.3)
+                PolyCollection(polygons, facecolors=shade[order], edgecolors=edge_colors, linewidths=0.3)
             )
         else:
             order = np.argsort(depth, kind="stable")
