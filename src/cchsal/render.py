@@ -254,7 +254,7 @@ def view_directions(views=1, *, up: str = "y") -> list[tuple[np.ndarray, np.ndar
     Examples
     --------
     >>> direction, view_up = view_directions("right", up="y")[0]
-    >>> direction.round(3).tolist(), view_up.round(3).tolist()
+    >>> (direction.round(3) + 0.0).tolist(), (view_up.round(3) + 0.0).tolist()  # + 0.0: no "-0.0"
     ([0.966, 0.259, 0.0], [-0.259, 0.966, 0.0])
     """
     up_axis, front, right = _frame(up)
@@ -425,8 +425,8 @@ def render(
     --------
     >>> from cchsal.synthetic import sphere_mesh
     >>> points, faces = sphere_mesh(1.0, subdivisions=2)
-    >>> image = render(points, faces, points[:, 2], size=(120, 100), up="z")  # doctest: +SKIP
-    >>> image.shape, image.dtype  # doctest: +SKIP
+    >>> image = render(points, faces, points[:, 2], size=(120, 100), up="z")
+    >>> image.shape, image.dtype
     ((100, 120, 3), dtype('uint8'))
     """
     points, faces, scalar = _inputs(points, faces, scalar)
