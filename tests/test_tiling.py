@@ -1,0 +1,434 @@
+"""Tiled, out-of-core CCH against the single-machine kernels on the same input.
+
+The truth here is :func:`cchsal.cch.cch_saliency` / :func:`cch_histogram` (themselves tested
+against a brute-force O(N^2) twin in test_cch.py), ``np.percentile`` and
+:func:`cchsal.curvature.gaussian_curvature` run untiled; the halo invariant is checked
+by brute force.
+"""
+
+import numba
+import numpy as np
+import pytest
+
+from cchsal import _optional, tiling
+from cchsal.cch import cch_histogram, cch_saliency
+from cchsal.curvature import gaussian_curvature
+from cchsal.errors import InputError
+from cchsal.tiling import (
+    exact_percentiles,
+    quantize_with_bounds,
+    saliency_file,
+    tiled_cch,
+    tiled_cch_saliency,
+)
+
+RADIUS = 0.03
+
+
+def uneven_cloud(rng, n_background=30_000, n_cluster=20_000):
+    """A 4 x 1 sheet with a hole at 1.6 < x < 2.4, a dense blob and exact duplicates."""
+    sheet = np.column_stack([rng.random(n_background * 2) * 4, rng.random(n_background * 2), np.zeros(n_background * 2)])
+    sheet = sheet[(sheet[:, 0] < 1.6) | (sheet[:, 0] > 2.4)][:n_background]
+    sheet[:, 2] = 0.01 * np.sin(5 * sheet[:, 0]) + 0.002 * rng.normal(size=len(sheet))
+    blob = rng.normal(loc=(0.5, 0.5, 0.0), scale=(0.05, 0.05, 0.01), size=(n_cluster, 3))
+    points = np.concatenate([sheet, blob])
+    points[:500] = points[500:1000]  # duplicates, which tie in every distance
+    curvature = np.sin(9 * points[:, 0]) * np.cos(7 * points[:, 1]) + 0.3 * rng.standard_cauchy(len(points)) * 0.01
+    order = rng.permutation(len(points))
+    return points[order], curvature[order]
+
+
+@pytest.fixture(scope="module")
+def cloud():
+    points, curvature = uneven_cloud(np.random.default_rng(7))
+    histogram, _ = cch_histogram(points, curvature, radius=RADIUS)
+    saliency = cch_saliency(points, curvature, radius=RADIUS)
+    return points, curvature, histogram, saliency
+
+
+def assert_same(result, histogram, saliency):
+    assert result.histogram.dtype == np.int64
+    assert np.array_equal(result.histogram, histogram)
+    np.testing.assert_allclose(result.saliency, saliency, rtol=1e-12, atol=0)
+
+
+@pytest.mark.parametrize("tiles", [1, 2, 7, "auto"])
+@pytest.mark.parametrize("split", ["balanced", "grid"])
+def test_tiled_equals_untiled(cloud, tiles, split):
+    points, curvature, histogram, saliency = cloud
+    result = tiled_cch(points, curvature, radius=RADIUS, tiles=tiles, split=split, scheduler="sync")
+    assert_same(result, histogram, saliency)
+    assert result.tile_points[:, 0].sum() == len(points)
+    assert result.n_tiles == (1 if tiles == "auto" else tiles)
+    np.testing.assert_array_equal(result.curvature, curvature)
+
+
+def test_grid_split_has_empty_tiles(cloud):
+    points, curvature, histogram, saliency = cloud
+    result = tiled_cch(points, curvature, radius=RADIUS, tiles=7, split="grid", scheduler="sync", chunk_size=9_999)
+    assert (result.tile_points[:, 0] == 0).any()  # the tile inside the hole
+    assert_same(result, histogram, saliency)
+
+
+def test_balanced_split_evens_the_counts(cloud, tmp_path):
+    points = cloud[0]
+    source = tiling._Source(points)
+    scan = tiling._scan(source, None, 20_000, None)
+    core = {}
+    for split in ("balanced", "grid"):
+        layout = tiling._plan(4, len(points), 1, scan.lo, scan.hi, scan.sample, RADIUS, split)
+        (tmp_path / split).mkdir()
+        core[split] = tiling._write_tiles(source, layout, str(tmp_path / split), 20_000)[:, 0]
+    assert core["balanced"].max() < 1.05 * len(points) / 4 < core["grid"].max()
+
+
+def test_clipped_quantization_exact_percentiles(cloud):
+    points, curvature, _, _ = cloud
+    histogram, _ = cch_histogram(points, curvature, radius=RADIUS, quantization="clipped")
+    saliency = cch_saliency(points, curvature, radius=RADIUS, quantization="clipped")
+    result = tiled_cch(points, curvature, radius=RADIUS, quantization="clipped", tiles=3, scheduler="sync")
+    assert_same(result, histogram, saliency)
+    assert result.bounds == tuple(float(v) for v in np.percentile(curvature, [1.0, 99.0]))
+
+
+def test_clipped_through_the_streaming_selection(cloud, monkeypatch):
+    # force the out-of-core rounds: tiny buckets, tiny in-memory limit
+    monkeypatch.setattr(tiling, "_SELECT_COLLECT", 50)
+    monkeypatch.setattr(tiling, "_SELECT_BUCKETS", 8)
+    points, curvature, _, _ = cloud
+    clip = (2.5, 97.0)
+    histogram, _ = cch_histogram(points, curvature, radius=RADIUS, quantization="clipped", clip_percentiles=clip)
+    result = tiled_cch(
+        points, curvature, radius=RADIUS, quantization="clipped", clip_percentiles=clip, tiles=2,
+        scheduler="sync", chunk_size=7_000,
+    )
+    assert np.array_equal(result.histogram, histogram)
+    assert result.bounds == tuple(float(v) for v in np.percentile(curvature, clip))
+
+
+@pytest.mark.parametrize("kind", ["normal", "cauchy", "ties", "constant_block", "tiny"])
+def test_exact_percentiles_bit_identical_to_numpy(kind, monkeypatch):
+    rng = np.random.default_rng(3)
+    n = 20_011
+    values = {
+        "normal": rng.normal(size=n),
+        "cauchy": rng.standard_cauchy(n) * 1e6,
+        "ties": rng.integers(0, 7, n).astype(float),
+        "constant_block": np.concatenate([np.zeros(n - 40), rng.normal(size=40)]),
+        "tiny": 1.0 + np.arange(n) * np.spacing(1.0),  # neighbouring floats only
+    }[kind]
+    percentiles = [0, 0.1, 1, 2.5, 33.3, 50, 97, 99, 99.99, 100]
+    expected = [float(v) for v in np.percentile(values, percentiles)]
+    assert exact_percentiles(values, percentiles) == expected  # in-core path
+    monkeypatch.setattr(tiling, "_SELECT_COLLECT", 37)
+    monkeypatch.setattr(tiling, "_SELECT_BUCKETS", 16)
+    assert exact_percentiles(values, percentiles, chunk_size=1_234) == expected  # streaming rounds
+
+
+def test_linear_interpolation_matches_numpy_for_many_sizes():
+    rng = np.random.default_rng(5)
+    for n in [1, 2, 3, 10, 101, 1000, 4097]:
+        values = np.sort(rng.normal(size=n))
+        p = rng.random(50) * 100
+        got = tiling._numpy_linear_percentile(n, p, values.__getitem__)
+        assert got == [float(v) for v in np.percentile(values, p)]
+
+
+def test_quantize_with_bounds_matches_quantize():
+    from cchsal.cch import quantize
+
+    g = np.random.default_rng(1).normal(size=10_000)
+    for bins in (1, 7, 1024):
+        expected = quantize(g, bins)
+        parts = [quantize_with_bounds(part, bins, g.min(), g.max()) for part in np.array_split(g, 9)]
+        assert np.array_equal(np.concatenate(parts), expected)
+    assert (quantize_with_bounds(g, 5, 1.0, 1.0) == 0).all()
+
+
+def test_every_neighbour_of_a_core_point_is_in_its_tile():
+    rng = np.random.default_rng(11)
+    points = rng.random((3000, 3)) * (3, 2, 0.2)
+    radius = 0.17
+    source = tiling._Source(points)
+    scan = tiling._scan(source, None, 1000, None)
+    layout = tiling._plan(7, len(points), 1, scan.lo, scan.hi, scan.sample, radius * (1 + 1e-6), "balanced")
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as work:
+        counts = tiling._write_tiles(source, layout, work, 700)
+        core_owner = np.full(len(points), -1)
+        d2 = ((points[:, None] - points[None]) ** 2).sum(-1)
+        for tile in range(layout.n_tiles):
+            task = tiling._TileTask(tile, work, layout.rectangle(tile), layout.axes, 0, 0, radius, 1, (0, 0), "", None)
+            core, core_index = task.load(with_halo=False)
+            _, index = task.load()
+            assert counts[tile, 0] == len(core_index) and counts[tile].sum() == len(index)
+            np.testing.assert_array_equal(core, points[core_index])
+            assert (core_owner[core_index] == -1).all()
+            core_owner[core_index] = tile
+            needed = np.flatnonzero((d2[core_index] <= radius * radius).any(axis=0))
+            assert np.isin(needed, index).all()
+        assert (core_owner >= 0).all()
+
+
+# ------------------------------------------------------------------------------ curvature
+
+
+@pytest.fixture(scope="module")
+def bunny_cloud():
+    from cchsal.io import read
+    from cchsal.synthetic import sample_surface
+
+    mesh = read("tests/data/stanford-bunny.obj")
+    return sample_surface(mesh.points, mesh.faces, 20_000, rng=4)
+
+
+def test_auto_curvature_matches_untiled(bunny_cloud):
+    points = bunny_cloud
+    curvature = gaussian_curvature(points)
+    histogram, _ = cch_histogram(points, curvature)
+    result = tiled_cch(points, "auto", tiles=3, scheduler="sync")
+    np.testing.assert_allclose(result.curvature, curvature, rtol=1e-9, atol=1e-9 * np.abs(curvature).max())
+    # the fits see the same neighbours in the same order, so the values agree exactly here
+    assert np.array_equal(result.histogram, histogram)
+    np.testing.assert_allclose(result.saliency, cch_saliency(points, curvature), rtol=1e-12)
+
+
+def test_curvature_of_outliers_found_beyond_the_halo():
+    rng = np.random.default_rng(2)
+    sheet = np.column_stack([rng.random(3000), rng.random(3000), 0.02 * np.sin(6 * rng.random(3000))])
+    outliers = np.array([0.5, 0.5, 20.0]) + 0.01 * rng.normal(size=(5, 3))
+    points = np.concatenate([sheet, outliers])
+    expected = gaussian_curvature(points)
+    result = tiled_cch(points, "auto", radius=0.05, tiles=2, split="grid", scheduler="sync", chunk_size=1_000)
+    assert result.curvature_global_refits >= 5
+    assert result.curvature_refits >= result.curvature_global_refits
+    np.testing.assert_allclose(result.curvature, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+
+
+# ------------------------------------------------------------------------------ Dask
+
+
+def test_two_worker_local_cluster(cloud, capsys):
+    distributed = pytest.importorskip("distributed")
+    points, curvature, histogram, saliency = cloud
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster, distributed.Client(cluster) as client:
+        result = tiled_cch(points, curvature, radius=RADIUS, tiles="auto", scheduler=client, progress=True)
+        assert result.n_workers == 2
+        assert result.n_tiles % 2 == 0  # auto: a multiple of the workers
+        assert_same(result, histogram, saliency)
+        threads = tiling._DaskExecutor(client, None, False).threads
+        cores = len(__import__("os").sched_getaffinity(0))
+        assert set(threads.values()) == {max(1, cores // 2)}  # two task threads share the host
+    assert "100% Completed" in capsys.readouterr().out
+
+
+def test_own_local_cluster_of_processes():
+    pytest.importorskip("distributed")
+    rng = np.random.default_rng(8)
+    points, curvature = rng.random((4000, 3)), rng.normal(size=4000)
+    result = tiled_cch(points, curvature, radius=0.1, tiles=2, n_workers=2)
+    assert result.n_workers == 2 and "cluster_start" in result.timings
+    assert np.array_equal(result.histogram, cch_histogram(points, curvature, radius=0.1)[0])
+    np.testing.assert_allclose(result.saliency, cch_saliency(points, curvature, radius=0.1), rtol=1e-12)
+
+
+def test_missing_dask_is_a_clear_import_error(monkeypatch):
+    def missing(module, feature):
+        raise ImportError(f"{feature} needs the optional package {module!r}; install it with: pip install 'cchsal[dask]'")
+
+    monkeypatch.setattr(_optional, "require", missing)
+    with pytest.raises(ImportError, match=r"cchsal\[dask\]"):
+        tiled_cch(np.random.default_rng(0).random((10, 3)), np.zeros(10), radius=0.5)
+
+
+# ------------------------------------------------------------------------------ files
+
+
+def write_las(path, points, rng, *, point_format=3, extra=None):
+    laspy = pytest.importorskip("laspy")
+    header = laspy.LasHeader(point_format=point_format, version="1.4" if point_format >= 6 else "1.2")
+    header.scales = [1e-5] * 3
+    header.offsets = [100.0, 200.0, 0.0]
+    if extra:
+        header.add_extra_dim(laspy.ExtraBytesParams(name=extra, type=np.float32))
+    las = laspy.LasData(header)
+    las.x, las.y, las.z = points[:, 0] + 100, points[:, 1] + 200, points[:, 2]
+    n = len(points)
+    las.intensity = rng.integers(0, 65535, n)
+    las.classification = rng.integers(0, 20, n)
+    las.return_number = rng.integers(1, 4, n)
+    las.number_of_returns = np.maximum(las.return_number, rng.integers(1, 5, n))
+    las.gps_time = rng.random(n) * 1e5
+    if "red" in las.point_format.dimension_names:
+        las.red, las.green, las.blue = rng.integers(0, 65535, (3, n))
+    if extra:
+        las[extra] = rng.random(n).astype(np.float32)
+    las.write(path)
+    return laspy.read(path)
+
+
+@pytest.mark.parametrize("suffix", [".las", ".laz"])
+def test_chunked_las_round_trip_keeps_every_point_and_dimension(tmp_path, suffix):
+    laspy = pytest.importorskip("laspy")
+    from cchsal.io import read
+
+    rng = np.random.default_rng(9)
+    points, curvature = uneven_cloud(rng, 12_000, 8_000)
+    original = write_las(tmp_path / f"in{suffix}", points, rng)
+    file_points = read(tmp_path / f"in{suffix}").points
+    expected = cch_saliency(file_points, curvature, radius=RADIUS)
+    out = tmp_path / f"out{suffix}"
+    result = saliency_file(
+        tmp_path / f"in{suffix}", out, curvature=curvature, radius=RADIUS, tiles=3, scheduler="sync", chunk_size=3_001
+    )
+    assert result.saliency is None and result.n_points == len(points)
+    back = laspy.read(out)
+    assert len(back.points) == len(points) == back.header.point_count
+    for name in original.point_format.dimension_names:
+        assert np.array_equal(np.asarray(back[name]), np.asarray(original[name])), name
+    assert back["saliency"].dtype == np.float32
+    assert np.array_equal(np.asarray(back["saliency"]), expected.astype(np.float32))
+    assert back.header.version == original.header.version and back.header.point_format.id == 3
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".") or p.name.startswith("cchsal-tiles")]
+
+
+def test_las_with_a_saliency_dimension_is_overwritten_and_auto_curvature(tmp_path):
+    laspy = pytest.importorskip("laspy")
+    from cchsal.io import read
+
+    rng = np.random.default_rng(10)
+    points = rng.random((3000, 3)) * (1, 1, 0.05)
+    write_las(tmp_path / "in.las", points, rng, point_format=6, extra="saliency")
+    file_points = read(tmp_path / "in.las").points
+    expected = cch_saliency(file_points, gaussian_curvature(file_points))
+    saliency_file(tmp_path / "in.las", tmp_path / "out.las", tiles=2, scheduler="sync", chunk_size=1_000)
+    back = laspy.read(tmp_path / "out.las")
+    assert list(back.point_format.extra_dimension_names) == ["saliency"]
+    np.testing.assert_allclose(np.asarray(back["saliency"]), expected.astype(np.float32), rtol=1e-6)
+
+
+def test_memory_mapped_npy_and_ply_sources(tmp_path):
+    laspy = pytest.importorskip("laspy")
+    from cchsal.io import write_ply
+
+    rng = np.random.default_rng(12)
+    points, curvature = uneven_cloud(rng, 6_000, 4_000)
+    expected = cch_saliency(points, curvature, radius=RADIUS)
+    np.save(tmp_path / "points.npy", points)
+    write_ply(tmp_path / "points.ply", points)
+    for name in ("points.npy", "points.ply"):
+        source = tiling._Source(tmp_path / name)
+        assert source.kind == "mmap"
+        saliency_file(tmp_path / name, tmp_path / "s.npy", curvature=curvature, radius=RADIUS, tiles=2, scheduler="sync")
+        np.testing.assert_allclose(np.load(tmp_path / "s.npy"), expected, rtol=1e-12)
+    np.save(tmp_path / "curvature.npy", curvature)
+    saliency_file(
+        tmp_path / "points.npy", tmp_path / "out.laz", curvature=tmp_path / "curvature.npy", radius=RADIUS,
+        tiles=2, scheduler="sync",
+    )
+    back = laspy.read(tmp_path / "out.laz")
+    np.testing.assert_allclose(np.column_stack([back.x, back.y, back.z]), points, atol=1e-6)
+    assert np.array_equal(np.asarray(back["saliency"]), expected.astype(np.float32))
+
+
+def test_out_array_and_convenience_wrapper(cloud):
+    points, curvature, _, saliency = cloud
+    out = np.empty(len(points))
+    result = tiled_cch(points, curvature, radius=RADIUS, tiles=2, scheduler="sync", out=out)
+    assert result.saliency is out and result.curvature is None
+    np.testing.assert_allclose(out, saliency, rtol=1e-12)
+    s = tiled_cch_saliency(points, curvature, radius=RADIUS, tiles=2, scheduler="sync")
+    np.testing.assert_allclose(s, saliency, rtol=1e-12)
+
+
+def test_numba_threads_are_restored_by_the_caller_only():
+    before = numba.get_num_threads()
+    tiling._set_threads(None)
+    assert numba.get_num_threads() == before
+    tiling._set_threads(1)
+    assert numba.get_num_threads() == 1
+    numba.set_num_threads(before)
+
+
+# ------------------------------------------------------------------------------ errors
+
+POINTS = np.random.default_rng(0).random((50, 3))
+CURVATURE = np.random.default_rng(1).normal(size=50)
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        (dict(tiles=0), ValueError, r"tiles must be an integer >= 1; got 0"),
+        (dict(tiles="many"), TypeError, r"tiles must be 'auto' or a positive integer; got 'many'"),
+        (dict(tiles=2.5), TypeError, r"tiles must be 'auto' or a positive integer; got 2.5"),
+        (dict(split="kd"), ValueError, r"split must be one of 'balanced', 'grid'; got 'kd'"),
+        (dict(quantization="log"), ValueError, r"quantization must be one of 'uniform', 'clipped'; got 'log'"),
+        (dict(quantization="clipped", clip_percentiles=(50, 10)), ValueError, r"clip_percentiles must satisfy"),
+        (dict(radius=-1.0), ValueError, r"radius must be a finite number > 0; got -1.0"),
+        (dict(bins=0), ValueError, r"bins must be an integer >= 1; got 0"),
+        (dict(chunk_size=0), ValueError, r"chunk_size must be an integer >= 1; got 0"),
+        (dict(scheduler="sync", n_workers=2), ValueError, r"scheduler='sync' runs one task at a time; got n_workers=2"),
+        (dict(scheduler=3.0), TypeError, r"scheduler must be None, 'sync', a scheduler address"),
+        (dict(scheduler="tcp://127.0.0.1:1", n_workers=2), ValueError, r"n_workers sizes the local cluster"),
+        (dict(scheduler="sync", out=np.empty(3)), ValueError, r"out must be a float64 array of shape \(50,\); got \(3,\)"),
+    ],
+)
+def test_bad_options(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        tiled_cch(POINTS, CURVATURE, **kwargs)
+
+
+def test_bad_inputs(tmp_path):
+    with pytest.raises(ValueError, match=r"points must have shape \(n, 3\); got \(50, 2\)"):
+        tiled_cch(POINTS[:, :2], CURVATURE, scheduler="sync")
+    with pytest.raises(ValueError, match=r"points must hold at least 1 point"):
+        tiled_cch(np.zeros((0, 3)), np.zeros(0), scheduler="sync")
+    with pytest.raises(TypeError, match=r"source must be an \(n, 3\) array of numbers or a file path"):
+        tiled_cch(np.array([["a", "b", "c"]]), np.zeros(1), scheduler="sync")
+    bad = POINTS.copy()
+    bad[3, 1] = np.nan
+    with pytest.raises(ValueError, match=r"points has 1 point\(s\) with NaN or infinite coordinates"):
+        tiled_cch(bad, CURVATURE, scheduler="sync")
+    with pytest.raises(ValueError, match=r"curvature must have shape \(50,\), one value per point; got \(49,\)"):
+        tiled_cch(POINTS, CURVATURE[:49], scheduler="sync")
+    with pytest.raises(TypeError, match=r"curvature must be an \(n,\) array of numbers; got dtype <U1"):
+        tiled_cch(POINTS, np.array(["x"] * 50), scheduler="sync")
+    curvature = CURVATURE.copy()
+    curvature[[1, 2]] = np.inf
+    with pytest.raises(ValueError, match=r"curvature has 2 NaN or infinite value\(s\)"):
+        tiled_cch(POINTS, curvature, scheduler="sync")
+    with pytest.raises(ValueError, match=r"curvature must be 'auto', an \(n,\) array or a path"):
+        tiled_cch(POINTS, "quadric", scheduler="sync")
+    with pytest.raises(ValueError, match=r"the quadric fit needs at least 6 points; got 5"):
+        tiled_cch(POINTS[:5], "auto", scheduler="sync")
+    with pytest.raises(ValueError, match=r"all points are equal, so the default radius"):
+        tiled_cch(np.ones((8, 3)), np.zeros(8), scheduler="sync")
+    with pytest.raises(InputError, match=r"no such file"):
+        tiled_cch(tmp_path / "missing.las", CURVATURE, scheduler="sync")
+    (tmp_path / "broken.las").write_bytes(b"not a las file at all")
+    with pytest.raises(InputError, match=r"broken.las: not a readable LAS/LAZ file"):
+        tiled_cch(tmp_path / "broken.las", CURVATURE, scheduler="sync")
+    (tmp_path / "c.npy").write_bytes(b"junk")
+    with pytest.raises(InputError, match=r"c.npy: not a readable .npy file of curvature values"):
+        tiled_cch(POINTS, tmp_path / "c.npy", scheduler="sync")
+    with pytest.raises(ValueError, match=r"values must have shape \(n,\) with n >= 1; got \(0,\)"):
+        exact_percentiles(np.zeros(0), [50])
+    with pytest.raises(ValueError, match=r"percentiles must be a sequence of numbers in \[0, 100\]; got \[101.0\]"):
+        exact_percentiles(np.zeros(3), [101])
+
+
+def test_bad_output_paths(tmp_path):
+    np.save(tmp_path / "p.npy", POINTS)
+    with pytest.raises(InputError, match=r"unsupported output extension '.ply' for tiled saliency; use one of .las, .laz, .npy"):
+        saliency_file(tmp_path / "p.npy", tmp_path / "out.ply", curvature=CURVATURE, scheduler="sync")
+    with pytest.raises(InputError, match=r"the output directory does not exist"):
+        saliency_file(tmp_path / "p.npy", tmp_path / "no" / "out.npy", curvature=CURVATURE, scheduler="sync")
+    with pytest.raises(TypeError, match=r"saliency_file writes to out_path; it takes no 'out' array"):
+        saliency_file(tmp_path / "p.npy", tmp_path / "out.npy", curvature=CURVATURE, out=np.empty(50))
+    with pytest.raises(ValueError, match=r"tiles must be an integer >= 1"):
+        saliency_file(tmp_path / "p.npy", tmp_path / "out.npy", curvature=CURVATURE, tiles=0, scheduler="sync")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.npy"]  # nothing left behind
