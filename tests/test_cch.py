@@ -226,3 +226,15 @@ def test_bad_types():
         cch_saliency(np.eye(3), np.zeros(3), bins=2.5)
     with pytest.raises(TypeError, match="radius must be a positive number"):
         cch_saliency(np.eye(3), np.zeros(3), radius="big")
+
+
+def test_int64_partial_histograms_agree(monkeypatch):
+    from cchsal import cch
+
+    rng = np.random.default_rng(8)
+    pts = rng.random((800, 3))
+    curv = rng.normal(size=800)
+    h32, _ = cch_histogram(pts, curv, radius=0.2)
+    monkeypatch.setattr(cch, "_INT32_PAIR_LIMIT", 0)
+    h64, _ = cch_histogram(pts, curv, radius=0.2)
+    assert h64.dtype == np.int64 and np.array_equal(h32, h64)

@@ -39,6 +39,8 @@ QUANTIZATIONS = ("uniform", "clipped")
 #: Centres per work item: small enough to balance two threads, large enough that the
 #: per-block buffers cost nothing.
 _BLOCK = 128
+#: Below this many (centre, neighbour) combinations the per-thread histograms are int32.
+_INT32_PAIR_LIMIT = 2**31
 
 
 def bins_for(n: int) -> int:
@@ -125,10 +127,10 @@ def _check_percentiles(clip_percentiles):
 def _histogram_kernel(
     cx, cy, cz, cbins, radius, k,
     xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    nbins, max_ranges, n_threads,
+    nbins, max_ranges, partial,
 ):
     n = cx.shape[0]
-    partial = np.zeros((n_threads, k, k), dtype=np.int64)
+    n_threads = partial.shape[0]
     r2 = radius * radius
     n_blocks = (n + _BLOCK - 1) // _BLOCK
     for b in prange(n_blocks):
@@ -278,9 +280,12 @@ def partial_histogram(centres, centre_bins, grid: RadiusGrid, neighbor_bins, bin
     nb = _as_bins(neighbor_bins, grid.n_points, bins, "neighbor_bins")[grid.order]
     order = locality_order(grid, centres)
     cx, cy, cz = _split(centres[order])
+    # One private histogram per thread. No count can exceed centres x neighbours, so when
+    # that fits in int32 the private copies take half the memory (k = 10**4: 400 MB each).
+    small = centres.shape[0] * grid.n_points < _INT32_PAIR_LIMIT
+    partial = np.zeros((numba.get_num_threads(), bins, bins), dtype=np.int32 if small else np.int64)
     return _histogram_kernel(
-        cx, cy, cz, cb[order], radius, bins, *grid.arrays(), nb, grid.max_ranges(),
-        numba.get_num_threads(),
+        cx, cy, cz, cb[order], radius, bins, *grid.arrays(), nb, grid.max_ranges(), partial,
     )
 
 
