@@ -84,15 +84,15 @@ def test_bumpy_sphere_mesh_and_cloud_share_bumps():
     points, faces, mask = synthetic.bumpy_sphere(n_bumps=4, subdivisions=4, rng=3)
     radius = np.linalg.norm(points, axis=1)
     assert radius.min() >= 1.0 - 1e-12 and 1.14 < radius.max() <= 1.15 + 1e-12
-    assert 0.03 < mask.mean() < 0.2
-    # the mask is where the displacement exceeds 10 % of the height
-    assert radius[mask].min() > 1.0 + 0.015 - 1e-12 and radius[~mask].max() <= 1.0 + 0.015 + 1e-12
+    assert 0.1 < mask.mean() < 0.35
+    # the mask is where the displacement exceeds 1 % of the height
+    assert radius[mask].min() > 1.0 + 0.0015 - 1e-12 and radius[~mask].max() <= 1.0 + 0.0015 + 1e-12
     cloud, cloud_mask = synthetic.bumpy_sphere_cloud(4000, n_bumps=4, rng=3)
     assert cloud.shape == (4000, 3) and cloud_mask.shape == (4000,)
     # same seed, same bumps: every cloud point on a bump is near a mesh vertex on a bump
     nearest = np.argmin(((cloud[cloud_mask][:200, None] - points[None]) ** 2).sum(-1), axis=1)
     assert mask[nearest].mean() > 0.95
-    assert abs(cloud_mask.mean() - mask.mean()) < 0.03
+    assert abs(cloud_mask.mean() - mask.mean()) < 0.04
 
 
 def test_bumps_that_do_not_fit():

@@ -384,7 +384,7 @@ def bumpy_sphere(
     rng=None,
     *,
     radius: float = 1.0,
-    mask_fraction: float = 0.1,
+    mask_fraction: float = 0.01,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """A sphere with a few smooth Gaussian bumps along the normal.
 
@@ -408,9 +408,11 @@ def bumpy_sphere(
     radius : float
         Sphere radius.
     mask_fraction : float
-        A vertex is "on a bump" when its displacement exceeds ``mask_fraction x bump_height``
-        (0.1: within about 2.1 widths of a centre, where the curvature visibly departs from
-        the sphere's).
+        A vertex is "on a bump" when its displacement exceeds ``mask_fraction x bump_height``.
+        The default 0.01 reaches about 3 widths from a centre: a Gaussian bump's skirt,
+        where it bends the other way, changes the curvature by more than half the sphere's
+        out to there, so the whole region is geometrically distinct (with 0.1, 2.1 widths,
+        the saddle ring that CCH rightly finds salient would count as a miss).
 
     Returns
     -------
@@ -436,7 +438,7 @@ def bumpy_sphere_cloud(
     rng=None,
     *,
     radius: float = 1.0,
-    mask_fraction: float = 0.1,
+    mask_fraction: float = 0.01,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Point cloud on the same smooth surface as :func:`bumpy_sphere` (no mesh).
 

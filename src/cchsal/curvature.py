@@ -1,0 +1,787 @@
+"""Per-point Gaussian, mean and principal curvature of meshes and point clouds.
+
+Two families of estimators:
+
+``"angle_defect"`` / ``"cotangent"`` (meshes only)
+    The discrete operators of Meyer, Desbrun, Schröder and Barr (2003): Gaussian curvature
+    as the angle defect ``(2 pi - sum of corner angles) / A_mixed`` and mean curvature from
+    the cotangent Laplacian of the positions, ``H n = (1 / 4 A_mixed) sum_j (cot a_ij +
+    cot b_ij) (x_i - x_j)``. Exact in the limit on smooth meshes, but very local: one ring,
+    so scan noise and irregular triangles go straight into the values.
+
+``"quadric"`` (meshes and point clouds)
+    At every point a local frame from PCA of its neighbourhood (normal = eigenvector of
+    the smallest eigenvalue), then a least-squares fit of the height function
+    ``z = a x^2 + b xy + c y^2 + d x + e y + f`` over the neighbourhood, and K, H, k1, k2
+    of that Monge patch at the point, from its first and second fundamental forms
+    (gradient terms included). The neighbourhood size is the lever against noise.
+
+``method="auto"`` is ``"quadric"`` over a ball that holds about ``clip(0.75 sqrt(n), 20,
+400)`` points (:func:`auto_radius`, :func:`auto_neighbors`), for meshes and point clouds
+alike. docs/curvature.md gives the measurements behind that choice: the angle defect puts
+82 % of the scanned bunny into one CCH bin and loses the bumps of a bumpy sphere at 0.1 %
+noise; small quadric neighbourhoods lose them at 0.2 %, and the neighbourhood has to grow
+with the sampling density to keep them.
+
+Sign convention: the normal points outward (mesh faces counter-clockwise seen from
+outside), and a sphere has ``H = +1/R`` and ``k1 = k2 = +1/R``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from ._validate import as_faces, as_points, one_of, positive, positive_int
+from .neighbors import build_grid, candidate_ranges, locality_order
+
+__all__ = [
+    "gaussian_curvature",
+    "mean_curvature",
+    "principal_curvatures",
+    "auto_neighbors",
+    "auto_radius",
+    "MIN_FIT_POINTS",
+]
+
+#: Default neighbourhood of the quadric fit: about ``AUTO_NEIGHBOR_FACTOR * sqrt(n)`` points,
+#: between ``AUTO_MIN_NEIGHBORS`` and ``AUTO_MAX_NEIGHBORS`` (see :func:`auto_neighbors`).
+#: Measured in docs/curvature.md (benchmarks/curvature_study.py).
+AUTO_NEIGHBOR_FACTOR = 0.75
+AUTO_MIN_NEIGHBORS = 20
+AUTO_MAX_NEIGHBORS = 400
+#: The quadric has 6 coefficients; fewer points than this cannot determine it.
+MIN_FIT_POINTS = 6
+#: In radius mode a ball holding fewer points than this is replaced by this many nearest
+#: points, so that every fit is determined.
+MIN_BALL_POINTS = 10
+#: A ball holding more points than this enters the normal equations through an evenly
+#: spread subset of this size (the PCA frame still uses them all); bounds the fit's cost.
+MAX_FIT_POINTS = 128
+#: Relative ridge added to the normal equations (see _solve_spd6).
+_RIDGE = 1e-12
+#: Points per chunk of neighbour queries: bounds the (chunk, k) index array in memory.
+_CHUNK = 131072
+
+_GAUSSIAN_METHODS = ("auto", "angle_defect", "quadric")
+_MEAN_METHODS = ("auto", "cotangent", "quadric")
+
+
+# --------------------------------------------------------------------------- input checks
+
+
+def _inputs(points, faces, method, methods, mesh_only):
+    points = as_points(points, min_count=1)
+    method = one_of(method, "method", methods)
+    if faces is not None:
+        faces = as_faces(faces, len(points))
+    if method in mesh_only and faces is None:
+        raise ValueError(f"method={method!r} needs a triangle mesh (faces); for a point cloud use method='quadric'")
+    return points, faces, method
+
+
+def auto_neighbors(n_points: int) -> int:
+    """Neighbourhood size of the default quadric fit for ``n_points`` points.
+
+    ``clip(round(0.75 sqrt(n)), 20, 400)``, capped at ``n``: cow (2903) 40, bunny (35947)
+    142, horse (48485) 165, 1M points 400. The fit must average more points as the
+    sampling gets denser, because the same surface noise is then larger against the point
+    spacing; docs/curvature.md measures it (part C) and shows what too few points do.
+
+    Examples
+    --------
+    >>> auto_neighbors(2903), auto_neighbors(35947), auto_neighbors(10**6)
+    (40, 142, 400)
+    """
+    n_points = positive_int(n_points, "n_points")
+    k = int(round(AUTO_NEIGHBOR_FACTOR * np.sqrt(n_points)))
+    return min(max(k, AUTO_MIN_NEIGHBORS), AUTO_MAX_NEIGHBORS, n_points)
+
+
+#: Neighbour rank whose distance estimates the area per point in :func:`auto_radius`.
+_SPACING_RANK = 8
+#: At most this many points (evenly spaced in input order) estimate the spacing.
+_SPACING_SAMPLE = 50000
+
+
+def auto_radius(points) -> float | None:
+    """Ball radius of the default quadric fit: about :func:`auto_neighbors` points per ball.
+
+    The area per point ``a`` comes from the distance ``d8`` of every point to its 8th
+    nearest neighbour (a surface sampled at density ``1/a`` has ``median(pi d8^2) / a``
+    close to ``8 - 1/3``); the radius is ``sqrt(auto_neighbors(n) a / pi)``. Clouds of more
+    than 50,000 points estimate it on 50,000 of them, evenly spaced in input order.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+
+    Returns
+    -------
+    float or None
+        None when the spacing is 0 (most points duplicated): the fit then falls back to
+        the :func:`auto_neighbors` nearest points.
+    """
+    from scipy.spatial import cKDTree
+
+    points = as_points(points, min_count=MIN_FIT_POINTS)
+    n = len(points)
+    rank = min(_SPACING_RANK, n - 1)
+    sample = points[:: max(1, n // _SPACING_SAMPLE)]
+    distance, _ = cKDTree(points).query(sample, k=rank + 1, workers=-1)
+    area_per_point = np.pi * float(np.median(distance[:, rank] ** 2)) / (rank - 1.0 / 3.0)
+    if not area_per_point > 0:
+        return None
+    return float(np.sqrt(auto_neighbors(n) * area_per_point / np.pi))
+
+
+def _neighborhood(neighbors, radius, points):
+    """Resolve the neighbourhood options to ``("knn", k)`` or ``("radius", r)``."""
+    n_points = len(points)
+    if neighbors is not None and radius is not None:
+        raise ValueError("give neighbors or radius for the quadric fit, not both")
+    if n_points < MIN_FIT_POINTS:
+        raise ValueError(f"the quadric fit needs at least {MIN_FIT_POINTS} points; got {n_points}")
+    if radius is not None:
+        return "radius", positive(radius, "radius")
+    if neighbors is None:
+        radius = auto_radius(points)
+        return ("knn", auto_neighbors(n_points)) if radius is None else ("radius", radius)
+    return "knn", min(positive_int(neighbors, "neighbors", minimum=MIN_FIT_POINTS), n_points)
+
+
+def _as_normals(normals, n_points):
+    if normals is None:
+        return None
+    normals = as_points(normals, "normals")
+    if len(normals) != n_points:
+        raise ValueError(f"normals must have shape ({n_points}, 3), one per point; got {normals.shape}")
+    return normals
+
+
+# --------------------------------------------------------------------------- mesh operators
+
+
+def _face_geometry(points, faces):
+    """Non-degenerate faces with their corner cotangents, angles and areas.
+
+    A face with a repeated index or zero area has no defined angles or cotangents; it is
+    dropped here, so it adds nothing to any sum (documented in the public functions).
+    """
+    corners = points[faces]
+    double_area = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    repeated = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
+    scale = np.max(np.abs(points)) if len(points) else 1.0
+    keep = ~repeated & (double_area > 1e-14 * max(scale, 1e-300) ** 2)
+    faces, corners, double_area = faces[keep], corners[keep], double_area[keep]
+    cot = np.empty((len(faces), 3))
+    angle = np.empty((len(faces), 3))
+    for c in range(3):
+        u = corners[:, (c + 1) % 3] - corners[:, c]
+        v = corners[:, (c + 2) % 3] - corners[:, c]
+        dot = np.einsum("ij,ij->i", u, v)
+        cross = np.linalg.norm(np.cross(u, v), axis=1)
+        cot[:, c] = dot / cross
+        angle[:, c] = np.arctan2(cross, dot)
+    return faces, corners, double_area, cot, angle
+
+
+def _mixed_area(points, faces, corners, double_area, cot, angle):
+    """Meyer et al. 2003 mixed Voronoi area per vertex (their Fig. 4 algorithm)."""
+    n = len(points)
+    area = 0.5 * double_area
+    contribution = np.empty((len(faces), 3))
+    for c in range(3):
+        nxt, prv = (c + 1) % 3, (c + 2) % 3
+        # Voronoi region of corner c: edges to the other two corners, weighted by the
+        # cotangent of the opposite angles.
+        edge_next = np.sum((corners[:, nxt] - corners[:, c]) ** 2, axis=1)
+        edge_prev = np.sum((corners[:, prv] - corners[:, c]) ** 2, axis=1)
+        contribution[:, c] = (edge_next * cot[:, prv] + edge_prev * cot[:, nxt]) / 8.0
+    obtuse = angle > np.pi / 2
+    any_obtuse = obtuse.any(axis=1)
+    contribution[any_obtuse] = (area[any_obtuse, None] / 4.0) * np.where(obtuse[any_obtuse], 2.0, 1.0)
+    return np.bincount(faces.ravel(), weights=contribution.ravel(), minlength=n)
+
+
+def _boundary_vertices(faces, n):
+    """Vertices on an edge used by exactly one (non-degenerate) face."""
+    edges = np.sort(np.concatenate([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]]), axis=1)
+    unique, counts = np.unique(edges, axis=0, return_counts=True)
+    boundary = np.zeros(n, dtype=bool)
+    boundary[unique[counts == 1].ravel()] = True
+    return boundary
+
+
+def _fill_undefined(points, values, defined):
+    """Give vertices without a defined value the value of the nearest vertex that has one.
+
+    Unreferenced vertices (the bunny has 1,113, lying on the scanned surface) and vertices
+    whose faces are all degenerate have no angle sum or area; a constant such as 0 would
+    pile them into one CCH bin, the nearest defined value keeps the distribution intact.
+    """
+    if defined.all():
+        return values
+    if not defined.any():
+        values[:] = 0.0
+        return values
+    from scipy.spatial import cKDTree
+
+    _, nearest = cKDTree(points[defined]).query(points[~defined], workers=-1)
+    values[~defined] = values[defined][nearest]
+    return values
+
+
+def _vertex_normals(points, faces):
+    """Area-weighted vertex normals (unit; zero for vertices with no face of positive area)."""
+    corners = points[faces]
+    face_normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals = np.zeros_like(points)
+    for c in range(3):
+        for d in range(3):
+            normals[:, d] += np.bincount(faces[:, c], weights=face_normal[:, d], minlength=len(points))
+    length = np.linalg.norm(normals, axis=1, keepdims=True)
+    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+
+
+def _angle_defect(points, faces):
+    n = len(points)
+    faces, corners, double_area, cot, angle = _face_geometry(points, faces)
+    angle_sum = np.bincount(faces.ravel(), weights=angle.ravel(), minlength=n)
+    area = _mixed_area(points, faces, corners, double_area, cot, angle)
+    full_angle = np.where(_boundary_vertices(faces, n), np.pi, 2.0 * np.pi)
+    defined = area > 0
+    curvature = np.zeros(n)
+    curvature[defined] = (full_angle[defined] - angle_sum[defined]) / area[defined]
+    return _fill_undefined(points, curvature, defined)
+
+
+def _cotangent_mean(points, faces):
+    n = len(points)
+    normals = _vertex_normals(points, faces)
+    faces, corners, double_area, cot, angle = _face_geometry(points, faces)
+    area = _mixed_area(points, faces, corners, double_area, cot, angle)
+    laplacian = np.zeros((n, 3))
+    for c in range(3):
+        a, b = faces[:, (c + 1) % 3], faces[:, (c + 2) % 3]
+        # corner c is opposite edge (a, b): cot_c (x_a - x_b) goes to a, the negative to b
+        edge = cot[:, c, None] * (corners[:, (c + 1) % 3] - corners[:, (c + 2) % 3])
+        for d in range(3):
+            laplacian[:, d] += np.bincount(a, weights=edge[:, d], minlength=n)
+            laplacian[:, d] -= np.bincount(b, weights=edge[:, d], minlength=n)
+    defined = area > 0
+    mean_normal = np.zeros((n, 3))
+    mean_normal[defined] = laplacian[defined] / (4.0 * area[defined, None])
+    magnitude = np.linalg.norm(mean_normal, axis=1)
+    sign = np.where(np.einsum("ij,ij->i", mean_normal, normals) < 0, -1.0, 1.0)
+    return _fill_undefined(points, sign * magnitude, defined)
+
+
+# --------------------------------------------------------------------------- quadric fit
+
+
+@njit(cache=True, inline="always")
+def _solve_spd6(matrix, rhs, out):
+    """Solve a 6x6 symmetric positive (semi)definite system by Cholesky, in place.
+
+    A ridge of ``_RIDGE`` x trace keeps rank-deficient neighbourhoods (all points on one
+    line) finite, and changes a well-posed fit by about ``_RIDGE`` x its condition number.
+    Returns False if the factorisation still fails (the caller then reports 0).
+    """
+    ridge = 0.0
+    for r in range(6):
+        ridge += matrix[r, r]
+    ridge = _RIDGE * ridge + 1e-300
+    for r in range(6):
+        matrix[r, r] += ridge
+    for r in range(6):
+        s = matrix[r, r]
+        for q in range(r):
+            s -= matrix[r, q] * matrix[r, q]
+        if s <= 0.0:
+            return False
+        diag = np.sqrt(s)
+        matrix[r, r] = diag
+        for t in range(r + 1, 6):
+            s = matrix[t, r]
+            for q in range(r):
+                s -= matrix[t, q] * matrix[r, q]
+            matrix[t, r] = s / diag
+    for r in range(6):  # forward: L y = rhs
+        s = rhs[r]
+        for q in range(r):
+            s -= matrix[r, q] * out[q]
+        out[r] = s / matrix[r, r]
+    for r in range(5, -1, -1):  # backward: L^T x = y
+        s = out[r]
+        for q in range(r + 1, 6):
+            s -= matrix[q, r] * out[q]
+        out[r] = s / matrix[r, r]
+    return True
+
+
+@njit(cache=True)
+def _eigh3(a, vectors):
+    """Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations.
+
+    Overwrites ``a`` (its diagonal ends up holding the eigenvalues) and fills the columns
+    of ``vectors``; returns the column indices of the smallest and largest eigenvalue.
+    Allocation-free, unlike ``np.linalg.eigh``, whose per-call cost dominated the fit on
+    small neighbourhoods (1M points: 2.4 s of a 2.9 s kernel).
+    """
+    for p in range(3):
+        for q in range(3):
+            vectors[p, q] = 1.0 if p == q else 0.0
+    for _ in range(50):
+        off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
+        diag = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
+        if off <= 1e-32 * diag or off == 0.0:
+            break
+        for p in range(2):
+            for q in range(p + 1, 3):
+                apq = a[p, q]
+                if apq == 0.0:
+                    continue
+                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
+                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
+                c = 1.0 / np.sqrt(t * t + 1.0)
+                s = t * c
+                for r in range(3):  # A <- A J (columns p, q)
+                    arp, arq = a[r, p], a[r, q]
+                    a[r, p] = c * arp - s * arq
+                    a[r, q] = s * arp + c * arq
+                for r in range(3):  # A <- J^T A (rows p, q)
+                    apr, aqr = a[p, r], a[q, r]
+                    a[p, r] = c * apr - s * aqr
+                    a[q, r] = s * apr + c * aqr
+                for r in range(3):
+                    vrp, vrq = vectors[r, p], vectors[r, q]
+                    vectors[r, p] = c * vrp - s * vrq
+                    vectors[r, q] = s * vrp + c * vrq
+    smallest = 0
+    largest = 0
+    for p in range(1, 3):
+        if a[p, p] < a[smallest, smallest]:
+            smallest = p
+        if a[p, p] > a[largest, largest]:
+            largest = p
+    if smallest == largest:  # isotropic: any frame will do
+        largest = (smallest + 1) % 3
+    return smallest, largest
+
+
+@njit(cache=True)
+def _frame(m, s1, s2, orient, frame):
+    """PCA frame from first and second moments of the offsets ``d = q - centre``.
+
+    ``s1 = sum d``, ``s2 = sum d d^T`` over the ``m`` neighbours. Writes the rows e1, e2,
+    normal of a right-handed frame into ``frame`` (3, 3), the normal turned toward
+    ``orient``; returns the RMS offset length (the fit's unit), 0 if all points coincide.
+    """
+    cov = np.empty((3, 3))
+    vectors = np.empty((3, 3))
+    for p in range(3):
+        for q in range(3):
+            cov[p, q] = s2[p, q] / m - (s1[p] / m) * (s1[q] / m)
+    smallest, largest = _eigh3(cov, vectors)
+    sign = 1.0
+    if vectors[0, smallest] * orient[0] + vectors[1, smallest] * orient[1] + vectors[2, smallest] * orient[2] < 0.0:
+        sign = -1.0
+    for d in range(3):
+        frame[2, d] = sign * vectors[d, smallest]
+        frame[0, d] = vectors[d, largest]
+    frame[1, 0] = frame[2, 1] * frame[0, 2] - frame[2, 2] * frame[0, 1]
+    frame[1, 1] = frame[2, 2] * frame[0, 0] - frame[2, 0] * frame[0, 2]
+    frame[1, 2] = frame[2, 0] * frame[0, 1] - frame[2, 1] * frame[0, 0]
+    return np.sqrt((s2[0, 0] + s2[1, 1] + s2[2, 2]) / m)
+
+
+@njit(cache=True, inline="always")
+def _accumulate(dx, dy, dz, frame, scale, ata, atz, row):
+    """Add one neighbour (offset ``d`` from the centre) to the normal equations."""
+    x = (dx * frame[0, 0] + dy * frame[0, 1] + dz * frame[0, 2]) / scale
+    y = (dx * frame[1, 0] + dy * frame[1, 1] + dz * frame[1, 2]) / scale
+    z = (dx * frame[2, 0] + dy * frame[2, 1] + dz * frame[2, 2]) / scale
+    row[0] = x * x
+    row[1] = x * y
+    row[2] = y * y
+    row[3] = x
+    row[4] = y
+    row[5] = 1.0
+    for p in range(6):
+        atz[p] += row[p] * z
+        for q in range(p + 1):
+            ata[p, q] += row[p] * row[q]
+
+
+@njit(cache=True)
+def _finish(ata, atz, scale, out):
+    """Solve the fit and write K, H, k1, k2 of its Monge patch at the origin into ``out``."""
+    for p in range(6):
+        for q in range(p + 1, 6):
+            ata[p, q] = ata[q, p]
+    coef = np.zeros(6)
+    if not _solve_spd6(ata, atz, coef):
+        out[:] = 0.0
+        return
+    # Back to model units: z = h z', x = h x'  =>  second-order terms / h, slopes unchanged.
+    zxx = 2.0 * coef[0] / scale
+    zxy = coef[1] / scale
+    zyy = 2.0 * coef[2] / scale
+    zx = coef[3]
+    zy = coef[4]
+    w2 = 1.0 + zx * zx + zy * zy
+    # Monge patch (x, y, z(x, y)): E, F, G = 1 + zx^2, zx zy, 1 + zy^2 and
+    # L, M, N = (zxx, zxy, zyy) / sqrt(w2) for the normal (-zx, -zy, 1) / sqrt(w2).
+    gauss = (zxx * zyy - zxy * zxy) / (w2 * w2)
+    mean_up = ((1.0 + zx * zx) * zyy - 2.0 * zx * zy * zxy + (1.0 + zy * zy) * zxx) / (2.0 * w2**1.5)
+    # The fit's normal points along +normal (outward); a convex surface bends away from it,
+    # so its height is concave and mean_up < 0: flip to make a sphere +1/R.
+    mean = -mean_up
+    disc = mean * mean - gauss
+    root = np.sqrt(disc) if disc > 0.0 else 0.0
+    out[0] = gauss
+    out[1] = mean
+    out[2] = mean + root
+    out[3] = mean - root
+
+
+@njit(parallel=True, cache=True)
+def _quadric_csr(points, centres, indptr, indices, orient, out):
+    """Fit ``points[centres[i]]`` over ``points[indices[indptr[i]:indptr[i + 1]]]``.
+
+    ``orient`` and ``out`` ((c, 4): K, H, k1, k2) have one row per centre; the lists may
+    hold any neighbourhood (the k nearest, a brute-force ball).
+    """
+    for i in prange(centres.shape[0]):
+        c = centres[i]
+        start, stop = indptr[i], indptr[i + 1]
+        m = stop - start
+        s1 = np.zeros(3)
+        s2 = np.zeros((3, 3))
+        for t in range(start, stop):
+            j = indices[t]
+            for p in range(3):
+                dp = points[j, p] - points[c, p]
+                s1[p] += dp
+                for q in range(3):
+                    s2[p, q] += dp * (points[j, q] - points[c, q])
+        frame = np.empty((3, 3))
+        scale = _frame(m, s1, s2, orient[i], frame)
+        if scale == 0.0:
+            out[i, :] = 0.0
+            continue
+        ata = np.zeros((6, 6))
+        atz = np.zeros(6)
+        row = np.empty(6)
+        for t in range(start, stop):
+            j = indices[t]
+            _accumulate(
+                points[j, 0] - points[c, 0], points[j, 1] - points[c, 1], points[j, 2] - points[c, 2],
+                frame, scale, ata, atz, row,
+            )
+        _finish(ata, atz, scale, out[i])
+
+
+@njit(parallel=True, cache=True)
+def _quadric_ball(
+    cx, cy, cz, orient, radius, min_points, max_fit,
+    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
+    max_ranges, out, counts,
+):
+    """Fit every centre over its closed ball, streaming the grid's candidate ranges twice
+    (moments, then normal equations) so that no neighbour list is ever stored.
+
+    Centres with fewer than ``min_points`` in their ball get ``counts[i] < min_points`` and
+    an untouched ``out[i]``; the caller refits them over their nearest points.
+    """
+    r2 = radius * radius
+    n = cx.shape[0]
+    block = 64
+    for b in prange((n + block - 1) // block):
+        lo_buf = np.empty(max_ranges, dtype=np.int64)
+        hi_buf = np.empty(max_ranges, dtype=np.int64)
+        s1 = np.empty(3)
+        s2 = np.empty((3, 3))
+        frame = np.empty((3, 3))
+        ata = np.empty((6, 6))
+        atz = np.empty(6)
+        row = np.empty(6)
+        for i in range(b * block, min(n, (b + 1) * block)):
+            px, py, pz = cx[i], cy[i], cz[i]
+            n_ranges = candidate_ranges(
+                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
+                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
+            )
+            s1[:] = 0.0
+            s2[:, :] = 0.0
+            m = 0
+            for t in range(n_ranges):
+                for j in range(lo_buf[t], hi_buf[t]):
+                    dx, dy, dz = xs[j] - px, ys[j] - py, zs[j] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        m += 1
+                        s1[0] += dx
+                        s1[1] += dy
+                        s1[2] += dz
+                        s2[0, 0] += dx * dx
+                        s2[0, 1] += dx * dy
+                        s2[0, 2] += dx * dz
+                        s2[1, 1] += dy * dy
+                        s2[1, 2] += dy * dz
+                        s2[2, 2] += dz * dz
+            counts[i] = m
+            if m < min_points:
+                continue
+            s2[1, 0] = s2[0, 1]
+            s2[2, 0] = s2[0, 2]
+            s2[2, 1] = s2[1, 2]
+            scale = _frame(m, s1, s2, orient[i], frame)
+            if scale == 0.0:
+                out[i, :] = 0.0
+                continue
+            ata[:, :] = 0.0
+            atz[:] = 0.0
+            # A ball with more than max_fit points enters the fit through max_fit of them,
+            # evenly spread over its grid order (a Bresenham walk: point s is taken when
+            # floor((s + 1) max_fit / m) steps up). The frame still uses them all, and the
+            # fit keeps the ball's extent, which is what beats noise (error ~ 1 / (extent^2
+            # sqrt(points))), at a bounded cost.
+            take = m if m < max_fit else max_fit
+            credit = 0
+            for t in range(n_ranges):
+                for j in range(lo_buf[t], hi_buf[t]):
+                    dx, dy, dz = xs[j] - px, ys[j] - py, zs[j] - pz
+                    if dx * dx + dy * dy + dz * dz <= r2:
+                        credit += take
+                        if credit >= m:
+                            credit -= m
+                            _accumulate(dx, dy, dz, frame, scale, ata, atz, row)
+            _finish(ata, atz, scale, out[i])
+
+
+def _orientation(points, faces, normals):
+    """Direction each fitted normal is turned toward (its sign only matters for H, k1, k2)."""
+    if normals is not None:
+        return normals
+    # Point cloud: away from the centroid, right for star-shaped models; pass normals otherwise.
+    orient = points - points.mean(axis=0)
+    if faces is not None and len(faces):
+        vertex_normals = _vertex_normals(points, faces)
+        has_normal = np.linalg.norm(vertex_normals, axis=1) > 0
+        orient[has_normal] = vertex_normals[has_normal]
+    return np.ascontiguousarray(orient)
+
+
+def _knn_fit(points, orient, k, out, rows=None):
+    """Quadric fit over the ``k`` nearest points (the point included), into ``out[rows]``."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(points)
+    rows = np.arange(len(points), dtype=np.int64) if rows is None else np.asarray(rows, dtype=np.int64)
+    chunk = max(1, _CHUNK * 40 // k)  # bounds the (chunk, k) index array near 40 MB
+    for start in range(0, len(rows), chunk):
+        centres = rows[start : start + chunk]
+        _, index = tree.query(points[centres], k=k, workers=-1)
+        indices = np.ascontiguousarray(index, dtype=np.int64).reshape(-1)
+        indptr = np.arange(0, len(centres) * k + 1, k, dtype=np.int64)
+        result = np.empty((len(centres), 4))
+        _quadric_csr(points, centres, indptr, indices, np.ascontiguousarray(orient[centres]), result)
+        out[centres] = result
+    return out
+
+
+def _quadric(points, faces, neighbors, radius, normals):
+    """(n, 4) array of K, H, k1, k2 from the quadric fit."""
+    from scipy.spatial import cKDTree
+
+
+    mode, size = _neighborhood(neighbors, radius, points)
+    orient = _orientation(points, faces, _as_normals(normals, len(points)))
+    # Work in a spatially coherent order: neighbours then sit close in memory (1M unordered
+    # points: the k-nearest queries take half the time). Results go back to input order.
+    if mode == "knn":
+        order = cKDTree(points).indices
+    else:
+        grid = build_grid(points, size)
+        order = grid.order
+    points = np.ascontiguousarray(points[order])
+    orient = np.ascontiguousarray(orient[order])
+    out = np.empty((len(points), 4))
+    if mode == "knn":
+        _knn_fit(points, orient, size, out)
+    else:
+        grid = build_grid(points, size)
+        sequence = locality_order(grid, points)
+        centres = points[sequence]
+        counts = np.empty(len(points), dtype=np.int64)
+        fitted = np.empty((len(points), 4))
+        _quadric_ball(
+            np.ascontiguousarray(centres[:, 0]), np.ascontiguousarray(centres[:, 1]),
+            np.ascontiguousarray(centres[:, 2]), np.ascontiguousarray(orient[sequence]),
+            size, MIN_BALL_POINTS, MAX_FIT_POINTS, *grid.arrays(), grid.max_ranges(), fitted, counts,
+        )
+        out[sequence] = fitted
+        sparse = sequence[counts < MIN_BALL_POINTS]
+        if len(sparse):
+            _knn_fit(points, orient, min(MIN_BALL_POINTS, len(points)), out, rows=sparse)
+    result = np.empty_like(out)
+    result[order] = out
+    return result
+
+
+# --------------------------------------------------------------------------- public API
+
+
+
+def gaussian_curvature(
+    points, faces=None, *, method: str = "auto", neighbors: int | None = None, radius: float | None = None,
+    normals=None,
+) -> np.ndarray:
+    """Gaussian curvature at every point.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        Mesh vertices or point cloud.
+    faces : (f, 3) int, optional
+        Triangles; required by ``method="angle_defect"``.
+    method : {"auto", "angle_defect", "quadric"}
+        ``"auto"`` is ``"quadric"`` over the ball of :func:`auto_radius` (about
+        ``clip(0.75 sqrt(n), 20, 400)`` points), for meshes and point clouds (measured
+        choice, docs/curvature.md).
+    neighbors : int, optional
+        Quadric fit over the ``neighbors`` nearest points (>= 6, the point included;
+        capped at n).
+    radius : float, optional
+        Quadric fit over the ball of this radius instead (model units).
+    normals : (n, 3) float, optional
+        Only orient the fitted frames; K does not depend on it.
+
+    Returns
+    -------
+    (n,) float
+        In input order. Finite everywhere.
+
+    Raises
+    ------
+    ValueError
+        Bad shapes, non-finite coordinates, face indices out of range, an unknown method,
+        ``"angle_defect"`` without faces, both ``neighbors`` and ``radius``, ``radius <= 0``,
+        ``neighbors < 6`` or fewer than 6 points for the quadric fit.
+
+    Notes
+    -----
+    Angle defect (Meyer et al. 2003): ``K_i = (2 pi - sum of the corner angles at i) /
+    A_mixed(i)``; on a boundary vertex ``pi`` replaces ``2 pi`` (the defect of a flat
+    boundary vertex is then 0, but a boundary value mixes in the boundary's geodesic
+    curvature and is not a surface curvature). Faces with a repeated vertex or zero area
+    are skipped in all sums. Vertices with no face of positive area (unreferenced
+    vertices, such as the bunny's 1,113) take the value of the nearest vertex that has
+    one, so they neither break nor distort the CCH; with no valid face at all, 0.
+
+    The quadric fit: for each point, its neighbourhood (the ``neighbors`` nearest points,
+    itself included, or the closed ball of ``radius``, default :func:`auto_radius`; a ball
+    with fewer than 10 points is replaced by the 10 nearest, and one of ``m > 128`` points
+    enters the least squares through 128 of them spread evenly over the neighbour grid's
+    order, which depends on the coordinates: such fits are invariant under rigid motion
+    only statistically) gives a PCA frame whose normal is the eigenvector of the smallest
+    eigenvalue, oriented along ``normals`` if given, else along the mesh's area-weighted
+    vertex normal, else away from the cloud's centroid (right for star-shaped models only;
+    K does not depend on it). ``z = a x^2 + b xy + c y^2 + d x + e y + f`` is fitted by
+    least squares in that frame, centred on the point, and the curvature is that of the
+    Monge patch at the point: with ``p = d, q = e, r = 2a, s = b, t = 2c``,
+    ``K = (r t - s^2) / (1 + p^2 + q^2)^2`` and
+    ``H = -((1 + p^2) t - 2 p q s + (1 + q^2) r) / (2 (1 + p^2 + q^2)^(3/2))``.
+    A rank-deficient neighbourhood (all points on a line) gets a ridge-regularised fit;
+    coincident points give 0.
+
+    References
+    ----------
+    M. Meyer, M. Desbrun, P. Schröder, A. H. Barr, "Discrete differential-geometry operators
+    for triangulated 2-manifolds", VisMath 2003.
+    W. Wei et al., "Surface saliency detection based on curvature co-occurrence histograms",
+    IEEE Access (the CCH uses Gaussian curvature per point).
+
+    Examples
+    --------
+    >>> from cchsal.synthetic import sphere_mesh
+    >>> points, faces = sphere_mesh(2.0, subdivisions=4)
+    >>> k = gaussian_curvature(points, faces, method="angle_defect")
+    >>> bool(abs(k / 0.25 - 1).max() < 0.003)
+    True
+    >>> k = gaussian_curvature(points, faces)  # quadric fit, about 38 points each
+    >>> bool(abs(k / 0.25 - 1).max() < 0.05)
+    True
+    """
+    points, faces, method = _inputs(points, faces, method, _GAUSSIAN_METHODS, ("angle_defect",))
+    if method == "angle_defect":
+        if neighbors is not None or radius is not None:
+            raise ValueError("neighbors and radius apply to method='quadric', not 'angle_defect'")
+        return _angle_defect(points, faces)
+    return _quadric(points, faces, neighbors, radius, normals)[:, 0].copy()
+
+
+def mean_curvature(
+    points, faces=None, *, method: str = "auto", neighbors: int | None = None, radius: float | None = None,
+    normals=None,
+) -> np.ndarray:
+    """Signed mean curvature at every point (sphere with outward normals: ``+1/R``).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    faces : (f, 3) int, optional
+        Triangles; required by ``method="cotangent"``.
+    method : {"auto", "cotangent", "quadric"}
+        ``"auto"`` is ``"quadric"`` over the ball of :func:`auto_radius`; ``"cotangent"``
+        is the more accurate on clean, regular meshes, the quadric fit under noise
+        (docs/curvature.md, part D).
+    neighbors, radius, normals
+        As in :func:`gaussian_curvature`; for point clouds without ``normals`` the sign
+        assumes the normal points away from the centroid.
+
+    Returns
+    -------
+    (n,) float
+
+    Notes
+    -----
+    Cotangent (Meyer et al. 2003): ``H n = (1 / (4 A_mixed)) sum_j (cot a_ij + cot b_ij)
+    (x_i - x_j)``, ``H = |H n|`` signed by the area-weighted vertex normal. Skips
+    degenerate faces and fills vertices without area as :func:`gaussian_curvature` does.
+    On boundary vertices the cotangent Laplacian is not the mean curvature.
+    The quadric fit is described under :func:`gaussian_curvature`; its ``H`` is the mean
+    of the Monge patch's principal curvatures, signed by the oriented normal.
+    """
+    points, faces, method = _inputs(points, faces, method, _MEAN_METHODS, ("cotangent",))
+    if method == "cotangent":
+        if neighbors is not None or radius is not None:
+            raise ValueError("neighbors and radius apply to method='quadric', not 'cotangent'")
+        return _cotangent_mean(points, faces)
+    return _quadric(points, faces, neighbors, radius, normals)[:, 1].copy()
+
+
+def principal_curvatures(
+    points, faces=None, *, neighbors: int | None = None, radius: float | None = None, normals=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Principal curvatures ``k1 >= k2`` from the quadric fit.
+
+    ``k1, k2 = H +- sqrt(max(H^2 - K, 0))``, so ``k1 k2 = K`` and ``(k1 + k2) / 2 = H``
+    of :func:`gaussian_curvature` and :func:`mean_curvature` with ``method="quadric"``.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    faces : (f, 3) int, optional
+        Only orient the frames (vertex normals).
+    neighbors, radius, normals
+        As in :func:`gaussian_curvature`.
+
+    Returns
+    -------
+    k1, k2 : (n,) float
+    """
+    points, faces, _ = _inputs(points, faces, "quadric", ("quadric",), ())
+    out = _quadric(points, faces, neighbors, radius, normals)
+    return out[:, 2].copy(), out[:, 3].copy()
