@@ -284,6 +284,15 @@ def _corner_lists(faces, n_vertices):
 
 
 @njit(cache=True)
+def _grown(buffer, count):
+    """A buffer twice as long holding the first ``count`` entries of ``buffer``."""
+    grown = np.empty(2 * buffer.shape[0], buffer.dtype)
+    for k in range(count):
+        grown[k] = buffer[k]
+    return grown
+
+
+@njit(cache=True)
 def _gather_corners(vertex, head, following, face_alive, buffer):
     """Live corners of ``vertex`` into ``buffer`` (grown if needed); unlinks dead ones.
 
@@ -296,9 +305,7 @@ def _gather_corners(vertex, head, following, face_alive, buffer):
         after = following[corner]
         if face_alive[corner // 3]:
             if count == buffer.shape[0]:
-                grown = np.empty(2 * buffer.shape[0], np.int64)
-                grown[:count] = buffer[:count]
-                buffer = grown
+                buffer = _grown(buffer, count)
             buffer[count] = corner
             count += 1
             previous = corner
@@ -495,8 +502,10 @@ def _heap_push(keys, entries, size, cost, u, v, stamp_u, stamp_v):
     if size == keys.shape[0]:
         grown_keys = np.empty(2 * size, np.float64)
         grown_entries = np.empty((2 * size, 4), np.int64)
-        grown_keys[:size] = keys[:size]
-        grown_entries[:size] = entries[:size]
+        for k in range(size):
+            grown_keys[k] = keys[k]
+            for slot in range(4):
+                grown_entries[k, slot] = entries[k, slot]
         keys = grown_keys
         entries = grown_entries
     position = size
@@ -550,8 +559,16 @@ def _heap_pop(keys, entries, size):
 
 
 @njit(cache=True)
+def _merged_quadric(quadrics, u, v):
+    q = np.empty(10)
+    for slot in range(10):
+        q[slot] = quadrics[u, slot] + quadrics[v, slot]
+    return q
+
+
+@njit(cache=True)
 def _push_edge(keys, entries, size, u, v, positions, quadrics, version, condition_max):
-    q = quadrics[u] + quadrics[v]
+    q = _merged_quadric(quadrics, u, v)
     _, cost, _ = _optimal_placement(q, positions[u], positions[v], condition_max)
     return _heap_push(keys, entries, size, cost, u, v, version[u], version[v])
 
@@ -615,7 +632,7 @@ def _collapse_loop(positions, quadrics, faces, edges, boundary, locked, target,
                 continue
         count_u, corners_u, _ = _gather_corners(u, head, following, face_alive, corners_u)
         count_v, corners_v, tail_v = _gather_corners(v, head, following, face_alive, corners_v)
-        q = quadrics[u] + quadrics[v]
+        q = _merged_quadric(quadrics, u, v)
         target_position, _, _ = _optimal_placement(q, positions[u], positions[v], condition_max)
         feasible = (
             _link_condition(u, v, corners_u, count_u, corners_v, count_v, faces, boundary, mark, stamp)
@@ -676,9 +693,7 @@ def _collapse_loop(positions, quadrics, faces, edges, boundary, locked, target,
                 if mark[w] != stamp[0]:
                     mark[w] = stamp[0]
                     if n_ring == ring.shape[0]:
-                        grown = np.empty(2 * n_ring, np.int64)
-                        grown[:n_ring] = ring[:n_ring]
-                        ring = grown
+                        ring = _grown(ring, n_ring)
                     ring[n_ring] = w
                     n_ring += 1
         for r in range(n_ring):
@@ -862,7 +877,7 @@ def _simplify(points, faces, target_faces, weights, *, plane_weighting=PLANE_WEI
     locked = _non_manifold_vertices(mesh_faces, len(used))
     locked[edges[counts > 2].reshape(-1)] = True
 
-    face_alive, vertex_alive, faces_left = _collapse_loop(
+    face_alive, _, faces_left = _collapse_loop(
         positions, quadrics, mesh_faces, edges, boundary, locked, target_faces,
         condition_max, FLIP_COSINE_MIN, SLIVER_RATIO_MIN,
     )
