@@ -9,7 +9,6 @@ import pytest
 
 from cchsal import curvature, synthetic
 from cchsal.curvature import gaussian_curvature, mean_curvature, principal_curvatures
-from cchsal.neighbors import build_grid
 
 
 def _sphere_cloud(n, radius, seed):
@@ -155,7 +154,15 @@ def test_convergence_with_finer_sampling():
 # --------------------------------------------------------------------------- properties
 
 
-@pytest.mark.parametrize("options", [{}, {"method": "quadric", "neighbors": 24}, {"method": "angle_defect"}])
+@pytest.mark.parametrize(
+    "options",
+    [
+        {},
+        {"method": "quadric", "neighbors": 24},
+        {"method": "quadric", "radius": 1.0},  # balls of > 128 points: thinned fits
+        {"method": "angle_defect"},
+    ],
+)
 def test_rigid_motion_and_reordering(options):
     rng = np.random.default_rng(5)
     points, faces, _ = synthetic.bumpy_sphere(subdivisions=3, rng=2)
@@ -285,23 +292,23 @@ def test_knn_kernel_matches_twin():
 @pytest.mark.parametrize("n, radius", [(300, 0.55), (900, 1.0)])
 def test_ball_kernel_matches_twin(n, radius):
     # (300, 0.55): balls of 11..35 points, all used; (900, 1.0): 166..252 points, of which
-    # 128 enter the least squares, spread evenly along the neighbour grid's order
+    # about 128 enter the least squares, thinned by the hash of their distance
     points = _noisy_cloud(n, seed=n)
-    distances = np.linalg.norm(points[:, None] - points[None], axis=-1)
-    grid_rank = np.empty(n, dtype=np.int64)
-    grid_rank[build_grid(points, radius).order] = np.arange(n)
     balls, fitted = [], []
     for i in range(n):
-        ball = np.flatnonzero(distances[i] <= radius)
-        ball = ball[np.argsort(grid_rank[ball])]
+        offset = points - points[i]
+        d2 = offset[:, 0] * offset[:, 0] + offset[:, 1] * offset[:, 1] + offset[:, 2] * offset[:, 2]
+        ball = np.flatnonzero(d2 <= radius * radius)
         assert len(ball) >= curvature.MIN_BALL_POINTS
-        take = min(len(ball), curvature.MAX_FIT_POINTS)
-        position = np.arange(len(ball))
-        chosen = (position + 1) * take // len(ball) > position * take // len(ball)
         balls.append(ball)
-        fitted.append(ball[chosen])
+        if len(ball) > curvature.MAX_FIT_POINTS:
+            u = curvature._THIN_CYCLES * d2[ball] / (radius * radius)
+            ball = ball[u - np.floor(u) < curvature.MAX_FIT_POINTS / len(ball)]
+        fitted.append(ball)
     if n == 900:
-        assert max(len(b) for b in balls) > curvature.MAX_FIT_POINTS
+        assert min(len(b) for b in balls) > curvature.MAX_FIT_POINTS
+        kept = np.array([len(f) for f in fitted])
+        assert abs(kept.mean() / curvature.MAX_FIT_POINTS - 1) < 0.05
     twin = _twin_fit(points, balls, points - points.mean(axis=0), fitted)
     _assert_twin(curvature._quadric(points, None, None, radius, None), twin)
 

@@ -55,9 +55,11 @@ MIN_FIT_POINTS = 6
 #: In radius mode a ball holding fewer points than this is replaced by this many nearest
 #: points, so that every fit is determined.
 MIN_BALL_POINTS = 10
-#: A ball holding more points than this enters the normal equations through an evenly
-#: spread subset of this size (the PCA frame still uses them all); bounds the fit's cost.
+#: A ball holding more points than this enters the normal equations through about this
+#: many of them (the PCA frame still uses them all); bounds the fit's cost.
 MAX_FIT_POINTS = 128
+#: Cycles of the distance hash that thins balls larger than MAX_FIT_POINTS (_quadric_ball).
+_THIN_CYCLES = 1024.0
 #: Relative ridge added to the normal equations (see _solve_spd6).
 _RIDGE = 1e-12
 #: Points per chunk of neighbour queries: bounds the (chunk, k) index array in memory.
@@ -542,21 +544,24 @@ def _quadric_ball(
                 continue
             ata[:, :] = 0.0
             atz[:] = 0.0
-            # A ball with more than max_fit points enters the fit through max_fit of them,
-            # evenly spread over its grid order (a Bresenham walk: point s is taken when
-            # floor((s + 1) max_fit / m) steps up). The frame still uses them all, and the
-            # fit keeps the ball's extent, which is what beats noise (error ~ 1 / (extent^2
-            # sqrt(points))), at a bounded cost.
-            take = m if m < max_fit else max_fit
-            credit = 0
+            # A ball of m > max_fit points enters the fit through about max_fit of them,
+            # thinned by a hash of each point's distance to the centre: kept when the
+            # fractional part of 1024 |d|^2 / r^2 is below max_fit / m. That is evenly
+            # spread over the ball, and, unlike any choice by index or by grid position,
+            # invariant under rigid motion and reordering. The frame still uses them all,
+            # and the fit keeps the ball's extent, which is what beats noise (error ~
+            # 1 / (extent^2 sqrt(points))), at a bounded cost.
+            keep = 1.0 if m <= max_fit else max_fit / m
             for t in range(n_ranges):
                 for j in range(lo_buf[t], hi_buf[t]):
                     dx, dy, dz = xs[j] - px, ys[j] - py, zs[j] - pz
-                    if dx * dx + dy * dy + dz * dz <= r2:
-                        credit += take
-                        if credit >= m:
-                            credit -= m
-                            _accumulate(dx, dy, dz, frame, scale, ata, atz, row)
+                    d2 = dx * dx + dy * dy + dz * dz
+                    if d2 <= r2:
+                        if keep < 1.0:
+                            u = _THIN_CYCLES * d2 / r2
+                            if u - np.floor(u) >= keep:
+                                continue
+                        _accumulate(dx, dy, dz, frame, scale, ata, atz, row)
             _finish(ata, atz, scale, out[i])
 
 
@@ -683,9 +688,9 @@ def gaussian_curvature(
     The quadric fit: for each point, its neighbourhood (the ``neighbors`` nearest points,
     itself included, or the closed ball of ``radius``, default :func:`auto_radius`; a ball
     with fewer than 10 points is replaced by the 10 nearest, and one of ``m > 128`` points
-    enters the least squares through 128 of them spread evenly over the neighbour grid's
-    order, which depends on the coordinates: such fits are invariant under rigid motion
-    only statistically) gives a PCA frame whose normal is the eigenvector of the smallest
+    enters the least squares through about 128 of them, those whose ``1024 |d|^2 / r^2``
+    has a fractional part below ``128 / m``, a choice that is invariant under rigid motion
+    and reordering) gives a PCA frame whose normal is the eigenvector of the smallest
     eigenvalue, oriented along ``normals`` if given, else along the mesh's area-weighted
     vertex normal, else away from the cloud's centroid (right for star-shaped models only;
     K does not depend on it). ``z = a x^2 + b xy + c y^2 + d x + e y + f`` is fitted by
