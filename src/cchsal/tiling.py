@@ -357,7 +357,9 @@ def _plan(tiles, n, n_workers, lo, hi, sample, halo, split):
     order = np.argsort(-extent, kind="stable")
     a0, a1 = int(order[0]), int(order[1])
     if tiles == "auto":
-        wanted = max(math.ceil(n / TILE_TARGET_POINTS), n_workers if n_workers > 1 else 1)
+        # two tiles per worker at least, so that a worker slowed down by other work on its
+        # host leaves the last tile to another one
+        wanted = max(math.ceil(n / TILE_TARGET_POINTS), 2 * n_workers if n_workers > 1 else 1)
         wanted = math.ceil(wanted / n_workers) * n_workers
         ratio = max(extent[a0], 1e-300) / max(extent[a1], 1e-300)
         nx = int(min(wanted, max(1, round(math.sqrt(wanted * ratio)))))
@@ -1144,7 +1146,8 @@ def tiled_cch(
     clip_percentiles : (2,) float
     tiles : "auto" or int
         Number of tiles. ``"auto"``: at most about :data:`TILE_TARGET_POINTS` core points
-        per tile and a multiple of the number of workers.
+        per tile, at least two tiles per worker (one tile without workers), and a
+        multiple of the number of workers.
     split : {"balanced", "grid"}
         ``"balanced"``: slabs and tiles at quantiles of a sample (equal point counts);
         ``"grid"``: equal extents over the bounding box. Both along the two longest axes.

@@ -1,0 +1,231 @@
+"""Tiled, out-of-core CCH against the single-process kernel, same run, same clouds.
+
+Clouds of N points are sampled on the surface of tests/data/stanford-bunny.obj (area
+weighted, seed 0) and written to a work directory as ``points.npy`` (plus ``curvature.npy``
+with ``--curvature given``: a smooth function of position, as in bench_cch.py). Every
+measurement runs in its own subprocess, so that its peak RSS is its own:
+
+* ``single``: ``cch_saliency(points, curvature, radius=...)`` on the points read into memory
+  (numba on every core), for the sizes in ``--single-sizes``;
+* ``tiled``: :func:`cchsal.tiling.saliency_file` from ``points.npy`` (memory-mapped) to
+  ``saliency.npy`` on a ``LocalCluster`` of ``--workers`` single-threaded worker processes
+  (numba ``cores // workers`` threads each), started before the clock and reported apart.
+  The driver's peak RSS is the subprocess's; each worker's is its own ``ru_maxrss``, asked
+  from the worker at the end (the high-water mark over its life, so nothing is missed
+  between samples).
+
+With ``--curvature auto`` both sides compute the default curvature too
+(``gaussian_curvature(points)`` untiled, the tiled per-tile equivalent), timed apart.
+Reported per N: ordered neighbour pairs (``H.sum()``), wall seconds per phase, peak RSS,
+and the cost per pair-visit (two passes over the pairs, times the cores used).
+
+    nice .venv/bin/python benchmarks/bench_scale.py --sizes 1000000 3000000 --single-sizes 1000000 3000000
+    nice .venv/bin/python benchmarks/bench_scale.py --sizes 10000000 --single-sizes --radius-fraction 0.01
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+BUNNY = ROOT / "tests" / "data" / "stanford-bunny.obj"
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def worker_peak_rss_mb() -> float:
+    import resource as worker_resource
+
+    return worker_resource.getrusage(worker_resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def make_cloud(n: int, folder: Path, seed: int = 0) -> None:
+    """Write points.npy and curvature.npy for n bunny-surface points, in blocks."""
+    from cchsal.io import read
+    from cchsal.synthetic import sample_surface
+
+    mesh = read(BUNNY)
+    rng = np.random.default_rng(seed)
+    points = np.lib.format.open_memmap(folder / "points.npy", mode="w+", dtype=np.float64, shape=(n, 3))
+    curvature = np.lib.format.open_memmap(folder / "curvature.npy", mode="w+", dtype=np.float64, shape=(n,))
+    block = 2_000_000
+    for start in range(0, n, block):
+        stop = min(n, start + block)
+        p = sample_surface(mesh.points, mesh.faces, stop - start, rng=rng)
+        points[start:stop] = p
+        curvature[start:stop] = np.sin(40 * p[:, 0]) * np.cos(30 * p[:, 1]) + p[:, 2] * 5
+    points.flush()
+    curvature.flush()
+
+
+def radius_for(folder: Path, fraction: float) -> float:
+    points = np.load(folder / "points.npy", mmap_mode="r")
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for start in range(0, len(points), 2_000_000):
+        block = np.asarray(points[start : start + 2_000_000])
+        lo, hi = np.minimum(lo, block.min(0)), np.maximum(hi, block.max(0))
+    return fraction * float(np.linalg.norm(hi - lo))
+
+
+def run_single(folder: Path, radius: float, curvature_mode: str) -> dict:
+    import numba
+
+    from cchsal.cch import cch_saliency, partial_histogram
+    from cchsal.neighbors import build_grid
+
+    tiny = np.random.default_rng(0).random((64, 3))
+    grid = build_grid(tiny, 0.5)
+    partial_histogram(tiny, np.zeros(64, np.int64), grid, np.zeros(64, np.int64), 1)  # cache load
+    points = np.load(folder / "points.npy")
+    out = dict(threads=numba.get_num_threads())
+    if curvature_mode == "auto":
+        from cchsal.curvature import gaussian_curvature
+
+        gaussian_curvature(tiny)
+        t0 = time.perf_counter()
+        curvature = gaussian_curvature(points)
+        out["curvature_s"] = time.perf_counter() - t0
+    else:
+        curvature = np.load(folder / "curvature.npy")
+    t0 = time.perf_counter()
+    saliency = cch_saliency(points, curvature, radius=radius)
+    out["cch_s"] = time.perf_counter() - t0
+    np.save(folder / "single_saliency.npy", saliency)
+    if curvature_mode == "auto":
+        np.save(folder / "single_curvature.npy", curvature)
+    del saliency
+    out["rss_mb"] = peak_rss_mb()
+    return out
+
+
+def run_tiled(folder: Path, radius: float, curvature_mode: str, workers: int, tiles) -> dict:
+    import distributed
+
+    from cchsal.tiling import saliency_file
+
+    t0 = time.perf_counter()
+    cluster = distributed.LocalCluster(
+        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    client = distributed.Client(cluster)
+    from cchsal.tiling import _warm_up
+
+    client.run(_warm_up)
+    startup = time.perf_counter() - t0
+    curvature = "auto" if curvature_mode == "auto" else str(folder / "curvature.npy")
+    t0 = time.perf_counter()
+    result = saliency_file(
+        folder / "points.npy", folder / "tiled_saliency.npy", curvature=curvature, radius=radius,
+        tiles=tiles, scheduler=client, work_dir=folder,
+    )
+    wall = time.perf_counter() - t0
+    worker_rss = sorted(client.run(worker_peak_rss_mb).values())
+    client.close()
+    cluster.close()
+    return dict(
+        startup_s=startup, wall_s=wall, timings=result.timings, pairs=int(result.histogram.sum()),
+        bins=result.bins, n_tiles=result.n_tiles, busy_tiles=int((result.tile_points[:, 0] > 0).sum()),
+        halo_points=int(result.tile_points[:, 1].sum()), refits=result.curvature_refits,
+        global_refits=result.curvature_global_refits, driver_rss_mb=peak_rss_mb(), worker_rss_mb=worker_rss,
+    )
+
+
+def child(argv) -> None:
+    kind, folder = argv[0], Path(argv[1])
+    if kind == "make":
+        make_cloud(int(argv[2]), folder)
+        print(json.dumps({}))
+        return
+    radius, curvature_mode = float(argv[2]), argv[3]
+    if kind == "single":
+        print(json.dumps(run_single(folder, radius, curvature_mode)))
+    else:
+        tiles = argv[5] if argv[5] == "auto" else int(argv[5])
+        print(json.dumps(run_tiled(folder, radius, curvature_mode, int(argv[4]), tiles)))
+
+
+def spawn(*args) -> dict:
+    out = subprocess.run([sys.executable, __file__, "--child", *map(str, args)], check=True, capture_output=True, text=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--sizes", type=int, nargs="+", default=[1_000_000, 3_000_000])
+    parser.add_argument("--single-sizes", type=int, nargs="*", default=[1_000_000, 3_000_000])
+    parser.add_argument("--radius-fraction", type=float, default=0.04)
+    parser.add_argument("--curvature", choices=["given", "auto"], default="given")
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--tiles", default="auto")
+    parser.add_argument("--work", type=Path, default=None, help="folder for the clouds and tiles (default: a temp dir)")
+    parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.child:
+        child(args.child)
+        return
+    base = Path(tempfile.mkdtemp(prefix="cchsal-bench-", dir=args.work))
+    cores = len(os.sched_getaffinity(0))
+    load = os.getloadavg()
+    print(
+        f"cores {cores}, load average at start {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f}, "
+        f"r = {args.radius_fraction:g} x bbox diagonal, curvature {args.curvature}, "
+        f"{args.workers} workers, tiles {args.tiles}",
+        flush=True,
+    )
+    rows = []
+    for n in args.sizes:
+        folder = base / f"n{n}"
+        folder.mkdir()
+        t0 = time.perf_counter()
+        spawn("make", folder, n)
+        radius = radius_for(folder, args.radius_fraction)
+        print(f"\nN = {n:,}: cloud written in {time.perf_counter() - t0:.1f} s, r = {radius:.6g}", flush=True)
+        single = None
+        if n in args.single_sizes:
+            single = spawn("single", folder, radius, args.curvature)
+            print("single:", json.dumps(single), flush=True)
+        tiled = spawn("tiled", folder, radius, args.curvature, args.workers, args.tiles)
+        print("tiled:", json.dumps(tiled), flush=True)
+        if single is not None:
+            a = np.load(folder / "single_saliency.npy", mmap_mode="r")
+            b = np.load(folder / "tiled_saliency.npy", mmap_mode="r")
+            worst = max(
+                float(np.max(np.abs(a[s : s + 2_000_000] - b[s : s + 2_000_000]))) for s in range(0, n, 2_000_000)
+            )
+            print(f"max |S_tiled - S_single| = {worst:.3g} (max S {float(np.max(a)):.3g})", flush=True)
+        rows.append((n, single, tiled))
+        for name in ("points.npy", "curvature.npy", "single_saliency.npy", "tiled_saliency.npy", "single_curvature.npy"):
+            (folder / name).unlink(missing_ok=True)
+    print("\n| N | pairs | single CCH s | tiled CCH s (histogram + saliency) | tiled total s | cluster start s "
+          "| single peak RSS MB | driver peak RSS MB | worker peak RSS MB | ns per pair-visit x core |")
+    print("|" + "---|" * 10)
+    for n, single, tiled in rows:
+        t = tiled["timings"]
+        cch_tiled = t["histogram"] + t["saliency"]
+        per_pair = cch_tiled * cores / (2 * tiled["pairs"]) * 1e9
+        print(
+            f"| {n:,} | {tiled['pairs']:.3g} | {single['cch_s']:.1f} | {cch_tiled:.1f} | {tiled['wall_s']:.1f} "
+            f"| {tiled['startup_s']:.1f} | {single['rss_mb']:.0f} | {tiled['driver_rss_mb']:.0f} "
+            f"| {' / '.join(f'{v:.0f}' for v in tiled['worker_rss_mb'])} | {per_pair:.2f} |"
+            if single else
+            f"| {n:,} | {tiled['pairs']:.3g} | - | {cch_tiled:.1f} | {tiled['wall_s']:.1f} | {tiled['startup_s']:.1f} "
+            f"| - | {tiled['driver_rss_mb']:.0f} | {' / '.join(f'{v:.0f}' for v in tiled['worker_rss_mb'])} "
+            f"| {per_pair:.2f} |"
+        )
+    print(f"\nload average at end {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
