@@ -17,8 +17,13 @@ __version__ = "0.1.0"
 from cchsal.cch import bins_for, cch_histogram, cch_saliency, inverted_pmf, quantize
 from cchsal.curvature import gaussian_curvature, mean_curvature, principal_curvatures
 from cchsal.errors import InputError
-from cchsal.io import Surface, read, write, write_las, write_ply, write_scalar
+from cchsal.io import Surface, mesh_problems, read, write, write_las, write_ply, write_scalar
+from cchsal.lee import lee_saliency
+from cchsal.metro import metro
 from cchsal.pipeline import saliency, saliency_details
+from cchsal.register import register, registration_errors, rotation_about_axis, sample_by_saliency
+from cchsal.render import render, save_png, write_html
+from cchsal.simplify import saliency_weights, simplify
 
 __all__ = [
     "__version__",
@@ -29,14 +34,26 @@ __all__ = [
     "cch_saliency",
     "gaussian_curvature",
     "inverted_pmf",
+    "lee_saliency",
     "mean_curvature",
+    "mesh_problems",
+    "metro",
     "principal_curvatures",
     "quantize",
     "read",
+    "register",
+    "registration_errors",
+    "render",
+    "rotation_about_axis",
     "saliency",
     "saliency_details",
+    "saliency_weights",
+    "sample_by_saliency",
+    "save_png",
+    "simplify",
     "write",
     "write_las",
     "write_ply",
+    "write_html",
     "write_scalar",
 ]
