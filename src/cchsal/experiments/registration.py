@@ -377,21 +377,30 @@ def _plot(result: RegistrationExperiment, out_dir: Path) -> dict:
         return x, y, spread
 
     paper_range = tuple(f for f in FRACTIONS if f >= 0.5)
-    figure = Figure(figsize=(10, 3.2 * len(models)), layout="constrained")
-    axes = figure.subplots(len(models), 2, squeeze=False)
+    # Left pair: the paper's protocol. Right pair: the same at 20 degrees with noise, where
+    # the samplings differ at all (without noise every one of them is exact at these P).
+    panels = (
+        ("clean", "rmse", "RMSE / bbox diagonal", "no noise"),
+        ("clean", "delta_theta_deg", "Δθ (degrees)", "no noise"),
+        ("hard", "rmse_transform", "transform RMSE / bbox diagonal", f"σ = {100 * HARD_NOISE_SIGMA:g} %"),
+        ("hard", "delta_theta_deg", "Δθ (degrees)", f"σ = {100 * HARD_NOISE_SIGMA:g} %"),
+    )
+    figure = Figure(figsize=(18, 3.4 * len(models)), layout="constrained")
+    axes = figure.subplots(len(models), len(panels), squeeze=False)
     for row, model in enumerate(models):
-        for column, (metric, label) in enumerate((("rmse", "RMSE / bbox diagonal"), ("delta_theta_deg", "Δθ (degrees)"))):
+        for column, (variant, metric, label, noise) in enumerate(panels):
             axis = axes[row, column]
-            for sampler in _samplers_in(result.summary, model, "clean"):
-                x, y, spread = series(model, "clean", 20.0, sampler, metric, paper_range)
+            for sampler in _samplers_in(result.summary, model, variant):
+                x, y, spread = series(model, variant, 20.0, sampler, metric, paper_range)
                 if x.size:
                     axis.errorbar(x, y, yerr=spread, marker="o", capsize=3, label=sampler)
             axis.set_yscale("log")
             axis.set_xlabel("P (% of points kept)")
             axis.set_ylabel(label)
-            axis.set_title(f"{model}: θ = 20°, no noise")
+            axis.set_title(f"{model}: θ = 20°, {noise}")
             axis.grid(True, which="both", alpha=0.3)
-        axes[row, 1].legend(fontsize=7)
+            if column in (1, 3):
+                axis.legend(fontsize=7)
     files["fig9"] = out_dir / "fig9_registration.png"
     figure.savefig(files["fig9"], dpi=120)
 
