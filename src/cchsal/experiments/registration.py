@@ -355,6 +355,12 @@ def tables_markdown(result: RegistrationExperiment) -> str:
     return "\n".join(lines)
 
 
+def _legend(axis) -> None:
+    """A legend, unless the panel has no data (a setting that was not run)."""
+    if axis.get_legend_handles_labels()[0]:
+        axis.legend(fontsize=7)
+
+
 def _plot(result: RegistrationExperiment, out_dir: Path) -> dict:
     """Fig. 9-style plots; matplotlib's object API, so no global backend is touched."""
     _optional.require("matplotlib", "The registration plots")
@@ -400,7 +406,7 @@ def _plot(result: RegistrationExperiment, out_dir: Path) -> dict:
             axis.set_title(f"{model}: θ = 20°, {noise}")
             axis.grid(True, which="both", alpha=0.3)
             if column in (1, 3):
-                axis.legend(fontsize=7)
+                _legend(axis)
     files["fig9"] = out_dir / "fig9_registration.png"
     figure.savefig(files["fig9"], dpi=120)
 
@@ -428,7 +434,7 @@ def _plot(result: RegistrationExperiment, out_dir: Path) -> dict:
                 noise = "no noise" if variant == "clean" else f"σ = {100 * HARD_NOISE_SIGMA:g} %"
                 axis.set_title(f"{model}: θ = {angle:g}°, {noise}", fontsize=9)
                 axis.grid(True, which="both", alpha=0.3)
-        axes[2 * row, 0].legend(fontsize=7)
+        _legend(axes[2 * row, 0])
     files["sweep"] = out_dir / "registration_sweep.png"
     figure.savefig(files["sweep"], dpi=100)
     return files
