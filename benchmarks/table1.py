@@ -36,6 +36,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+from numba import njit, prange
+
+from cchsal.neighbors import candidate_ranges
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / "tests" / "data"
@@ -117,19 +120,20 @@ def _pipelines():
     from cchsal.curvature import gaussian_curvature, mean_curvature
     from cchsal.lee import lee_saliency
 
+    # wall and CPU seconds (all threads) of the curvature step and of the saliency step
     def cch(points, faces):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         k = gaussian_curvature(points, faces)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         cch_saliency(points, k)
-        return t1 - t0, time.perf_counter() - t1
+        return t1 - t0, time.perf_counter() - t1, c1 - c0, time.process_time() - c1
 
     def lee(points, faces):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         h = mean_curvature(points, faces)
-        t1 = time.perf_counter()
+        t1, c1 = time.perf_counter(), time.process_time()
         lee_saliency(points, h)
-        return t1 - t0, time.perf_counter() - t1
+        return t1 - t0, time.perf_counter() - t1, c1 - c0, time.process_time() - c1
 
     return cch, lee
 
@@ -161,20 +165,54 @@ def _first_calls() -> dict:
     return {"cch_first": t_cch, "lee_first": t_lee, "cch_warm": w_cch, "lee_warm": w_lee}
 
 
+@njit(parallel=True, cache=True)
+def _count_within(radii2, radius, xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
+                  max_ranges):
+    # ordered pairs with d^2 <= radii2[k] for every k in one traversal at the largest radius;
+    # radii2 is sorted in decreasing order
+    n = xs.shape[0]
+    n_radii = radii2.shape[0]
+    n_blocks = (n + 255) // 256
+    partial = np.zeros((n_blocks, n_radii), dtype=np.int64)
+    for b in prange(n_blocks):
+        lo_buf = np.empty(max_ranges, dtype=np.int64)
+        hi_buf = np.empty(max_ranges, dtype=np.int64)
+        for i in range(b * 256, min(n, (b + 1) * 256)):
+            n_ranges = candidate_ranges(xs[i], ys[i], zs[i], radius, xs, ys, zs, row_keys, row_start,
+                                        dense_rows, origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf)
+            for t in range(n_ranges):
+                for j in range(lo_buf[t], hi_buf[t]):
+                    dx = xs[j] - xs[i]
+                    dy = ys[j] - ys[i]
+                    dz = zs[j] - zs[i]
+                    d2 = dx * dx + dy * dy + dz * dz
+                    for k in range(n_radii):
+                        if d2 > radii2[k]:
+                            break
+                        partial[b, k] += 1
+    return partial.sum(axis=0)
+
+
 def pair_counts(points) -> dict:
+    """Ordered neighbour pairs (self pairs included) at every radius the two pipelines use."""
     from cchsal._validate import bbox_diagonal
     from cchsal.defaults import LEE_EPS_FRACTION, LEE_SCALES, RADIUS_FRACTION
-    from cchsal.neighbors import build_grid, neighbor_counts
+    from cchsal.neighbors import build_grid
 
     diag = bbox_diagonal(points)
-    cch_pairs = int(neighbor_counts(points, RADIUS_FRACTION * diag).sum())
     eps = LEE_EPS_FRACTION * diag
-    grid = build_grid(points, 4 * max(LEE_SCALES) * eps)
-    gauss = sum(int(neighbor_counts(points, 4 * s * eps, grid=grid).sum()) for s in LEE_SCALES)
-    maxima = sum(int(neighbor_counts(points, s * eps, grid=grid).sum()) for s in LEE_SCALES)
+    radii = {"cch": RADIUS_FRACTION * diag}
+    radii.update({f"gauss{s}": 4 * s * eps for s in LEE_SCALES})
+    radii.update({f"max{s}": s * eps for s in LEE_SCALES})
+    names = sorted(radii, key=lambda k: -radii[k])
+    values = np.array([radii[k] for k in names])
+    grid = build_grid(points, float(values.max()))
+    counts = dict(zip(names, _count_within(values**2, float(values.max()), *grid.arrays(), grid.max_ranges())))
+    gauss = sum(int(counts[f"gauss{s}"]) for s in LEE_SCALES)
+    maxima = sum(int(counts[f"max{s}"]) for s in LEE_SCALES)
     return {
-        "cch_pairs_r": cch_pairs,
-        "cch_pairs_visited": 2 * cch_pairs,
+        "cch_pairs_r": int(counts["cch"]),
+        "cch_pairs_visited": 2 * int(counts["cch"]),
         "lee_pairs_gauss": gauss,
         "lee_pairs_maxima": maxima,
         "lee_pairs_visited": gauss + maxima,
@@ -188,21 +226,22 @@ def measure(path: str, repeats: int) -> dict:
     result.update(_first_calls())
     cch, lee = _pipelines()
     runs = {"cch": [], "lee": []}
-    cpu = {"cch": [], "lee": []}
     for _ in range(repeats):
         for name, fn in (("cch", cch), ("lee", lee)):
-            c0 = time.process_time()
             runs[name].append(fn(points, faces))
-            cpu[name].append(time.process_time() - c0)
     for name in runs:
         arr = np.array(runs[name])
-        total = arr.sum(axis=1)
+        total = arr[:, 0] + arr[:, 1]
+        cpu = arr[:, 2] + arr[:, 3]
+        # the run with the median wall time, its parts beside it
         pick = int(np.argsort(total)[len(total) // 2])
         result[f"{name}_total"] = float(total[pick])
         result[f"{name}_curvature"] = float(arr[pick, 0])
         result[f"{name}_saliency"] = float(arr[pick, 1])
         result[f"{name}_all"] = total.tolist()
-        result[f"{name}_cpu_per_wall"] = float(np.sum(cpu[name]) / total.sum())
+        result[f"{name}_cpu"] = float(np.median(cpu))
+        result[f"{name}_saliency_cpu"] = float(np.median(arr[:, 3]))
+        result[f"{name}_cpu_per_wall"] = float(cpu.sum() / total.sum())
     result["load_end"] = os.getloadavg()[0]
     result.update(pair_counts(points))
     result["peak_rss_mb"] = _peak_rss_mb()
@@ -284,19 +323,23 @@ def report(rows, extra, command, started, elapsed) -> str:
     )
     lines.append("")
     lines.append(
-        "| input | triangles | vertices | CCH s (curv + sal) | Lee s (curv + sal) | Lee / CCH | "
-        "paper CCH s | paper Lee s | paper Lee / CCH | load 1-min |"
+        "Wall-clock seconds (curvature + saliency), CPU seconds of both threads, and the paper's seconds:"
     )
-    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+    lines.append("")
+    lines.append(
+        "| input | triangles | vertices | CCH s (curv + sal) | CCH CPU s | Lee s (curv + sal) | Lee CPU s | "
+        "Lee / CCH wall | Lee / CCH CPU | paper CCH s | paper Lee s | paper Lee / CCH | load 1-min |"
+    )
+    lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         paper = PAPER.get(r["target"]) if r["target"] else None
         pc, pl = (f"{paper[0]:.2f}", f"{paper[1]:.2f}") if paper else ("", "")
         pr = f"{paper[1] / paper[0]:.2f}" if paper else ""
         lines.append(
             f"| {r['name']} | {r['n_faces']:,} | {r['n_points']:,} | "
-            f"{r['cch_total']:.3f} ({r['cch_curvature']:.3f} + {r['cch_saliency']:.3f}) | "
-            f"{r['lee_total']:.3f} ({r['lee_curvature']:.3f} + {r['lee_saliency']:.3f}) | "
-            f"{r['lee_total'] / r['cch_total']:.2f} | {pc} | {pl} | {pr} | "
+            f"{r['cch_total']:.3f} ({r['cch_curvature']:.3f} + {r['cch_saliency']:.3f}) | {r['cch_cpu']:.2f} | "
+            f"{r['lee_total']:.3f} ({r['lee_curvature']:.3f} + {r['lee_saliency']:.3f}) | {r['lee_cpu']:.2f} | "
+            f"{r['lee_total'] / r['cch_total']:.2f} | {r['lee_cpu'] / r['cch_cpu']:.2f} | {pc} | {pl} | {pr} | "
             f"{r['load_start']:.1f} → {r['load_end']:.1f} |"
         )
     lines.append("")
@@ -304,45 +347,51 @@ def report(rows, extra, command, started, elapsed) -> str:
     lines.append("")
     lines.append(
         "| input | CCH pairs at r = 4 % (x2 passes) | Lee pairs, Gaussians (sum over 5 scales at 4σ) "
-        "| Lee pairs, local maxima (at σ) | CCH saliency ns/pair | Lee saliency ns/pair | peak RSS MB |"
+        "| Lee pairs, local maxima (at σ, upper bound) | CCH saliency ns/pair (wall, CPU) "
+        "| Lee saliency ns/pair (wall, CPU) | peak RSS MB |"
     )
     lines.append("|---|---:|---:|---:|---:|---:|---:|")
     for r in rows:
         lines.append(
             f"| {r['name']} | {_fmt_pairs(r['cch_pairs_visited'])} | {_fmt_pairs(r['lee_pairs_gauss'])} | "
-            f"{_fmt_pairs(r['lee_pairs_maxima'])} | {r['cch_saliency'] / r['cch_pairs_visited'] * 1e9:.2f} | "
-            f"{r['lee_saliency'] / r['lee_pairs_visited'] * 1e9:.2f} | {r['peak_rss_mb']:.0f} |"
+            f"{_fmt_pairs(r['lee_pairs_maxima'])} | {r['cch_saliency'] / r['cch_pairs_visited'] * 1e9:.2f}, "
+            f"{r['cch_saliency_cpu'] / r['cch_pairs_visited'] * 1e9:.2f} | "
+            f"{r['lee_saliency'] / r['lee_pairs_visited'] * 1e9:.2f}, "
+            f"{r['lee_saliency_cpu'] / r['lee_pairs_visited'] * 1e9:.2f} | {r['peak_rss_mb']:.0f} |"
         )
     lines.append("")
     faces = [r["n_faces"] for r in rows]
     small = [i for i, r in enumerate(rows) if r["target"]]
 
     def fit(key, idx):
+        if len(idx) < 2:
+            return float("nan")
         return power_law([faces[i] for i in idx], [rows[i][key] for i in idx])
 
     every = list(range(len(rows)))
+    large = [i for i, r in enumerate(rows) if r["n_faces"] >= 60000]
     lines.append("Exponent b of a least-squares power law `y = a · triangles^b` on log–log:")
     lines.append("")
-    lines.append("| quantity | 10k–60k (6 sizes) | 10k–1.1M (all sizes) |")
-    lines.append("|---|---:|---:|")
+    lines.append("| quantity | 10k–60k (6 sizes) | 60k–1.1M (5 sizes) | 10k–1.1M (all) |")
+    lines.append("|---|---:|---:|---:|")
     for label, key in (
-        ("CCH pipeline time", "cch_total"),
-        ("CCH curvature time", "cch_curvature"),
-        ("CCH saliency time", "cch_saliency"),
+        ("CCH pipeline wall time", "cch_total"),
+        ("CCH pipeline CPU time", "cch_cpu"),
+        ("CCH curvature wall time", "cch_curvature"),
+        ("CCH saliency wall time", "cch_saliency"),
+        ("CCH saliency CPU time", "cch_saliency_cpu"),
         ("CCH pairs visited", "cch_pairs_visited"),
-        ("Lee pipeline time", "lee_total"),
-        ("Lee curvature time", "lee_curvature"),
-        ("Lee saliency time", "lee_saliency"),
+        ("Lee pipeline wall time", "lee_total"),
+        ("Lee pipeline CPU time", "lee_cpu"),
+        ("Lee curvature wall time", "lee_curvature"),
+        ("Lee saliency wall time", "lee_saliency"),
+        ("Lee saliency CPU time", "lee_saliency_cpu"),
         ("Lee pairs visited", "lee_pairs_visited"),
     ):
-        lines.append(f"| {label} | {fit(key, small):.2f} | {fit(key, every):.2f} |")
+        lines.append(f"| {label} | {fit(key, small):.2f} | {fit(key, large):.2f} | {fit(key, every):.2f} |")
     paper_f = list(PAPER)
-    lines.append(
-        f"| paper CCH time | {power_law(paper_f, [PAPER[f][0] for f in paper_f]):.2f} | |"
-    )
-    lines.append(
-        f"| paper Lee time | {power_law(paper_f, [PAPER[f][1] for f in paper_f]):.2f} | |"
-    )
+    lines.append(f"| paper CCH time | {power_law(paper_f, [PAPER[f][0] for f in paper_f]):.2f} | | |")
+    lines.append(f"| paper Lee time | {power_law(paper_f, [PAPER[f][1] for f in paper_f]):.2f} | | |")
     lines.append("")
     fc = extra["first_calls"]
     cold = extra["cold"]

@@ -9,7 +9,9 @@ Exactly SPEC.md section 2:
 * ``S_s(v) = |G(v, sigma_s) - G(v, 2 sigma_s)|``;
 * non-linear suppression per scale: ``S_s`` min-max normalized to ``[0, 1]``, ``M = 1``,
   ``m`` the mean of ``S_s`` over the local maxima (``S_s(v) >=`` every ``S_s`` within
-  distance ``sigma_s``) other than the global-maximum vertex, ``S_s <- S_s (M - m)^2``;
+  distance ``sigma_s``, closed ball, ties within :data:`TIE_TOLERANCE`) other than the
+  global-maximum vertex (the first by index if several share it), ``S_s <- S_s (M - m)^2``;
+  a constant ``S_s`` contributes 0;
 * saliency ``= sum_s S_s``.
 
 Lee et al. work on mesh vertices with Euclidean balls, so nothing here needs faces: the
@@ -20,9 +22,12 @@ built once for the largest radius ``4 sigma_max``; a smaller radius is passed to
 grid). One traversal at radius ``4 sigma`` accumulates both Gaussian averages of a scale
 (the ``2 sigma`` ball is a subset), and ``exp`` is evaluated once per pair and scale: the
 inner weight is the fourth power of the outer one, ``exp(-d^2 / (2 sigma^2)) =
-exp(-d^2 / (8 sigma^2))^4``. All scales share one traversal at the largest radius, the
-local-maximum test a second one at ``sigma_max``. Time O(neighbour pairs within
-``4 sigma``, summed over the scales), memory O(n) per scale; no pair is stored.
+exp(-d^2 / (8 sigma^2))^4``. All scales share one traversal at the largest radius: the
+neighbours of the largest ball are gathered once per centre and compacted to each smaller
+ball in turn (on the 60k-triangle bunny 2x faster than one traversal per scale, with one
+grid or one grid per scale: docs/table1.md). The local-maximum test is a second traversal
+at ``sigma_max``. Time O(neighbour pairs within ``4 sigma``, summed over the scales),
+memory O(n) per scale; no pair is stored.
 
 References
 ----------
