@@ -656,3 +656,67 @@ def test_private_plane_weighting_is_checked():
 def test_saliency_weights_errors(saliency, kwargs, error, match):
     with pytest.raises(error, match=match):
         saliency_weights(saliency, **kwargs)
+
+
+# ----------------------------------------------------------------- saliency_weights(mode="normalized")
+
+
+def test_saliency_weights_paper_mode_is_the_default_and_bit_exact():
+    rng = np.random.default_rng(3)
+    s = np.where(rng.random(200) < 0.5, 0.0, rng.exponential(1e-5, 200))
+    alpha = np.percentile(s, 30.0)
+    expected = np.where(s >= alpha, 100.0 * s, s)
+    np.testing.assert_array_equal(saliency_weights(s), expected)
+    np.testing.assert_array_equal(saliency_weights(s, mode="paper"), expected)
+
+
+def test_saliency_weights_normalized_by_hand():
+    # mean 1.5: S / mean = [0, 2/3, 4/3, 2]; its median 1.0 is alpha; >= alpha times 10; floor 1
+    np.testing.assert_allclose(
+        saliency_weights([0.0, 1.0, 2.0, 3.0], lam=10, alpha_percentile=50, mode="normalized"),
+        [1.0, 1.0, 40.0 / 3.0, 20.0], rtol=1e-15,
+    )  # fmt: skip
+    np.testing.assert_allclose(
+        saliency_weights([0.0, 1.0, 2.0, 3.0], lam=10, alpha_percentile=50, mode="normalized", floor=0.5),
+        [0.5, 2.0 / 3.0, 40.0 / 3.0, 20.0], rtol=1e-15,
+    )  # fmt: skip
+    # all zero: every weight is the floor, i.e. plain QEM
+    np.testing.assert_array_equal(saliency_weights(np.zeros(5), mode="normalized"), np.ones(5))
+
+
+def test_saliency_weights_normalized_is_scale_free_and_never_zero():
+    rng = np.random.default_rng(4)
+    s = np.where(rng.random(500) < 0.55, 0.0, rng.exponential(1.0, 500))
+    w = saliency_weights(s, mode="normalized")
+    np.testing.assert_allclose(saliency_weights(1e-6 * s, mode="normalized"), w, rtol=1e-12)
+    assert w.min() == 1.0
+    assert (w[s == 0] == 1.0).all()
+    # above alpha the weight is lam times the saliency in units of its mean
+    salient = (s >= np.percentile(s, 30)) & (100.0 * s / s.mean() > 1.0)
+    np.testing.assert_allclose(w[salient], 100.0 * s[salient] / s.mean(), rtol=1e-12)
+
+
+def test_normalized_weights_keep_zero_saliency_regions_from_collapsing():
+    points, faces = noisy_sphere(3)
+    saliency = np.where(points[:, 0] > 0.0, 0.0, 1.0 + points[:, 1] ** 2)
+    target = 200
+    paper_points, _ = simplify(points, faces, target_faces=target, weights=saliency_weights(saliency))
+    normal_points, normal_faces = simplify(points, faces, target_faces=target,
+                                           weights=saliency_weights(saliency, mode="normalized"))  # fmt: skip
+    assert len(normal_faces) == target
+    # eq. 7 leaves the zero half with almost no vertices; the floor keeps some there
+    assert int((paper_points[:, 0] > 0.05).sum()) < int((normal_points[:, 0] > 0.05).sum())
+
+
+@pytest.mark.parametrize(
+    "kwargs, error, match",
+    [
+        ({"mode": "binary"}, ValueError, "mode must be one of 'paper', 'normalized'; got 'binary'"),
+        ({"mode": "normalized", "floor": 0}, ValueError, "floor must be a finite number > 0"),
+        ({"mode": "normalized", "floor": "1"}, TypeError, "floor must be a positive number"),
+        ({"floor": 1.0}, ValueError, "floor applies to mode='normalized' only"),
+    ],
+)
+def test_saliency_weights_mode_errors(kwargs, error, match):
+    with pytest.raises(error, match=match):
+        saliency_weights(np.ones(3), **kwargs)

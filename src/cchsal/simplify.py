@@ -57,16 +57,25 @@ FLIP_COSINE_MIN = 0.0
 SLIVER_RATIO_MIN = 1e-8
 
 _NO_VERTEX = -1
+#: Modes of :func:`saliency_weights`: eq. 7 as written, or on the saliency over its mean, floored.
+WEIGHT_MODES = ("paper", "normalized")
+#: Smallest weight of ``saliency_weights(..., mode="normalized")``: the plain QEM weight.
+NORMALIZED_FLOOR = 1.0
 
 
 # --------------------------------------------------------------------------- weights
 
 
-def saliency_weights(saliency, *, lam=QEM_LAMBDA, alpha_percentile=QEM_ALPHA_PERCENTILE):
-    """Per-vertex simplification weights from saliency (the paper's eq. 7).
+def saliency_weights(saliency, *, lam=QEM_LAMBDA, alpha_percentile=QEM_ALPHA_PERCENTILE, mode="paper", floor=None):
+    """Per-vertex simplification weights from saliency (the paper's eq. 7, or a floored variant).
 
-    ``W(v) = lam * S(v)`` where ``S(v) >= alpha`` and ``W(v) = S(v)`` elsewhere, with
-    ``alpha`` the ``alpha_percentile``-th percentile of the saliency values.
+    ``mode="paper"`` (default): ``W(v) = lam * S(v)`` where ``S(v) >= alpha`` and
+    ``W(v) = S(v)`` elsewhere, with ``alpha`` the ``alpha_percentile``-th percentile of the
+    saliency values, exactly as eq. 7 is written.
+
+    ``mode="normalized"``: the same formula applied to ``S / mean(S)``, then raised to at
+    least ``floor`` (default :data:`NORMALIZED_FLOOR` = 1, the weight of every vertex in
+    plain QEM): ``W(v) = max(eq7(S / mean(S))(v), floor)``.
 
     Parameters
     ----------
@@ -78,6 +87,12 @@ def saliency_weights(saliency, *, lam=QEM_LAMBDA, alpha_percentile=QEM_ALPHA_PER
         Percentile of ``saliency`` that sets the threshold alpha, in [0, 100] (the
         paper's 30 %). Computed with :func:`numpy.percentile`'s default linear
         interpolation.
+    mode : {"paper", "normalized"}, optional
+        ``"paper"``: eq. 7 as written. ``"normalized"``: eq. 7 on the saliency divided by
+        its mean, floored (see Notes).
+    floor : float, optional
+        Smallest weight of ``mode="normalized"``, > 0; default :data:`NORMALIZED_FLOOR`.
+        Not accepted with ``mode="paper"``, which has no floor.
 
     Returns
     -------
@@ -88,16 +103,29 @@ def saliency_weights(saliency, *, lam=QEM_LAMBDA, alpha_percentile=QEM_ALPHA_PER
     ------
     ValueError
         If ``saliency`` is not one-dimensional, empty, not finite or negative, if
-        ``lam`` is not positive or ``alpha_percentile`` is outside [0, 100].
+        ``lam`` is not positive or ``alpha_percentile`` is outside [0, 100], if ``mode``
+        is unknown, ``floor`` is not positive or is given with ``mode="paper"``.
 
     Notes
     -----
-    The formula is implemented as the paper writes it: below the threshold the weight
-    is the saliency itself, not 1. A vertex with ``S(v) = 0`` therefore gets a zero
-    quadric, every collapse involving only such vertices costs nothing, and they are
-    collapsed first (their merged position is the midpoint or an endpoint, whichever
+    *Paper.* The formula is implemented as the paper writes it: below the threshold the
+    weight is the saliency itself, not 1. A vertex with ``S(v) = 0`` therefore gets a
+    zero quadric, every collapse involving only such vertices costs nothing, and they
+    are collapsed first (their merged position is the midpoint or an endpoint, whichever
     the neighbour's quadric prefers). A vertex below the threshold also weighs less
-    than an unweighted one whenever ``S(v) < 1``.
+    than an unweighted one whenever ``S(v) < 1``. CCH saliency is exactly 0 wherever
+    the inverted PMF (eq. 3) is 0 for the whole ball, which is about half of the bunny's
+    vertices with the default curvature and uniform quantization; then ``alpha = 0`` too,
+    every vertex is "salient", and the zero-weight half of the model collapses into a
+    few large triangles (docs/results-simplification.md measures it).
+
+    *Normalized.* Dividing by the mean makes the weights independent of the units of
+    the saliency (CCH values are around 1e-5, Lee's around 0.1), so that a weight of 1
+    means "as much as plain QEM"; the floor then keeps every quadric at least the plain
+    QEM one, so no part of the surface is free to move. Vertices above alpha still weigh
+    ``lam`` times their relative saliency. When every saliency is 0 all weights are
+    ``floor``, i.e. plain QEM. Chosen over a binary ``1 + (lam - 1) [S >= alpha]`` and
+    smaller floors by the measurements in docs/results-simplification.md.
 
     References
     ----------
@@ -109,6 +137,8 @@ def saliency_weights(saliency, *, lam=QEM_LAMBDA, alpha_percentile=QEM_ALPHA_PER
     --------
     >>> saliency_weights([0.0, 1.0, 2.0, 3.0], lam=10, alpha_percentile=50)
     array([ 0.,  1., 20., 30.])
+    >>> saliency_weights([0.0, 1.0, 2.0, 3.0], lam=10, alpha_percentile=50, mode="normalized")
+    array([ 1.        ,  1.        , 13.33333333, 20.        ])
     """
     try:
         values = np.asarray(saliency, dtype=np.float64)
@@ -125,7 +155,21 @@ def saliency_weights(saliency, *, lam=QEM_LAMBDA, alpha_percentile=QEM_ALPHA_PER
         raise TypeError(f"alpha_percentile must be a number in [0, 100]; got {type(alpha_percentile).__name__}")
     if not 0.0 <= float(alpha_percentile) <= 100.0:
         raise ValueError(f"alpha_percentile must be in [0, 100]; got {alpha_percentile}")
-    alpha = np.percentile(values, float(alpha_percentile))
+    if mode not in WEIGHT_MODES:
+        raise ValueError(f"mode must be one of {', '.join(map(repr, WEIGHT_MODES))}; got {mode!r}")
+    if mode == "paper":
+        if floor is not None:
+            raise ValueError("floor applies to mode='normalized' only; eq. 7 (mode='paper') has no floor")
+        return _eq7(values, lam, float(alpha_percentile))
+    floor = NORMALIZED_FLOOR if floor is None else positive(floor, "floor")
+    mean = values.mean()
+    if mean == 0.0:
+        return np.full(values.shape, floor)
+    return np.maximum(_eq7(values / mean, lam, float(alpha_percentile)), floor)
+
+
+def _eq7(values, lam, alpha_percentile):
+    alpha = np.percentile(values, alpha_percentile)
     return np.where(values >= alpha, lam * values, values)
 
 
