@@ -4,6 +4,10 @@ Wei, Gao, Ji, Chen, "Surface Saliency Detection Based on Curvature Co-Occurrence
 Histograms", IEEE Access. Arrays in, arrays out: ``points`` (n, 3), ``faces`` (f, 3),
 per-point values (n,), in input order.
 
+The functions named like their modules stay in them, so that the modules remain
+importable: ``cchsal.simplify.simplify``, ``cchsal.metro.metro``,
+``cchsal.register.register``, ``cchsal.render.render``.
+
 >>> import cchsal
 >>> from cchsal.synthetic import sphere_mesh
 >>> points, faces = sphere_mesh(1.0, subdivisions=2)
@@ -19,11 +23,10 @@ from cchsal.curvature import gaussian_curvature, mean_curvature, principal_curva
 from cchsal.errors import InputError
 from cchsal.io import Surface, mesh_problems, read, write, write_las, write_ply, write_scalar
 from cchsal.lee import lee_saliency
-from cchsal.metro import metro
 from cchsal.pipeline import saliency, saliency_details
-from cchsal.register import register, registration_errors, rotation_about_axis, sample_by_saliency
-from cchsal.render import render, save_png, write_html
-from cchsal.simplify import saliency_weights, simplify
+from cchsal.register import registration_errors, rotation_about_axis, sample_by_saliency
+from cchsal.render import save_png, write_html
+from cchsal.simplify import saliency_weights
 
 __all__ = [
     "__version__",
@@ -37,20 +40,16 @@ __all__ = [
     "lee_saliency",
     "mean_curvature",
     "mesh_problems",
-    "metro",
     "principal_curvatures",
     "quantize",
     "read",
-    "register",
     "registration_errors",
-    "render",
     "rotation_about_axis",
     "saliency",
     "saliency_details",
     "saliency_weights",
     "sample_by_saliency",
     "save_png",
-    "simplify",
     "write",
     "write_las",
     "write_ply",
