@@ -62,8 +62,6 @@ MAX_FIT_POINTS = 128
 _THIN_CYCLES = 1024.0
 #: Relative ridge added to the normal equations (see _solve_spd6).
 _RIDGE = 1e-12
-#: Points per chunk of neighbour queries: bounds the (chunk, k) index array in memory.
-_CHUNK = 131072
 
 _GAUSSIAN_METHODS = ("auto", "angle_defect", "quadric")
 _MEAN_METHODS = ("auto", "cotangent", "quadric")
@@ -449,55 +447,17 @@ def _finish(ata, atz, scale, out):
 
 
 @njit(parallel=True, cache=True)
-def _quadric_csr(points, centres, indptr, indices, orient, out):
-    """Fit ``points[centres[i]]`` over ``points[indices[indptr[i]:indptr[i + 1]]]``.
-
-    ``orient`` and ``out`` ((c, 4): K, H, k1, k2) have one row per centre; the lists may
-    hold any neighbourhood (the k nearest, a brute-force ball).
-    """
-    for i in prange(centres.shape[0]):
-        c = centres[i]
-        start, stop = indptr[i], indptr[i + 1]
-        m = stop - start
-        s1 = np.zeros(3)
-        s2 = np.zeros((3, 3))
-        for t in range(start, stop):
-            j = indices[t]
-            for p in range(3):
-                dp = points[j, p] - points[c, p]
-                s1[p] += dp
-                for q in range(3):
-                    s2[p, q] += dp * (points[j, q] - points[c, q])
-        frame = np.empty((3, 3))
-        scale = _frame(m, s1, s2, orient[i], frame)
-        if scale == 0.0:
-            out[i, :] = 0.0
-            continue
-        ata = np.zeros((6, 6))
-        atz = np.zeros(6)
-        row = np.empty(6)
-        for t in range(start, stop):
-            j = indices[t]
-            _accumulate(
-                points[j, 0] - points[c, 0], points[j, 1] - points[c, 1], points[j, 2] - points[c, 2],
-                frame, scale, ata, atz, row,
-            )
-        _finish(ata, atz, scale, out[i])
-
-
-@njit(parallel=True, cache=True)
 def _quadric_ball(
-    cx, cy, cz, orient, radius, min_points, max_fit,
+    cx, cy, cz, orient, radii, min_points, max_fit,
     xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
     max_ranges, out, counts,
 ):
-    """Fit every centre over its closed ball, streaming the grid's candidate ranges twice
-    (moments, then normal equations) so that no neighbour list is ever stored.
+    """Fit centre ``i`` over its closed ball of radius ``radii[i]``, streaming the grid's
+    candidate ranges twice (moments, then normal equations): no neighbour list is stored.
 
     Centres with fewer than ``min_points`` in their ball get ``counts[i] < min_points`` and
     an untouched ``out[i]``; the caller refits them over their nearest points.
     """
-    r2 = radius * radius
     n = cx.shape[0]
     block = 64
     for b in prange((n + block - 1) // block):
@@ -511,6 +471,8 @@ def _quadric_ball(
         row = np.empty(6)
         for i in range(b * block, min(n, (b + 1) * block)):
             px, py, pz = cx[i], cy[i], cz[i]
+            radius = radii[i]
+            r2 = radius * radius
             n_ranges = candidate_ranges(
                 px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
                 origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
@@ -578,61 +540,66 @@ def _orientation(points, faces, normals):
     return np.ascontiguousarray(orient)
 
 
-def _knn_fit(points, orient, k, out, rows=None):
-    """Quadric fit over the ``k`` nearest points (the point included), into ``out[rows]``."""
+def _ball_fit(points, centres, orient, radii, min_points):
+    """:func:`_quadric_ball` for ``points[centres]`` over balls of ``radii`` in ``points``.
+
+    Returns ``(fits (c, 4), counts (c,))`` in the order of ``centres``.
+    """
+    # The grid is cut for a typical radius; a centre with a larger ball just scans more
+    # rows (candidate_ranges serves any radius), so a few sparse regions with a long k-th
+    # neighbour distance do not coarsen the grid for everyone.
+    grid = build_grid(points, float(np.percentile(radii, 90)))
+    span = int(np.ceil(2.0 * float(radii.max()) / grid.cell * (1.0 + 1e-9))) + 3
+    located = points[centres]
+    sequence = locality_order(grid, located)
+    counts = np.empty(len(centres), dtype=np.int64)
+    fitted = np.empty((len(centres), 4))
+    _quadric_ball(
+        np.ascontiguousarray(located[sequence, 0]), np.ascontiguousarray(located[sequence, 1]),
+        np.ascontiguousarray(located[sequence, 2]), np.ascontiguousarray(orient[sequence]),
+        np.ascontiguousarray(radii[sequence]), min_points, MAX_FIT_POINTS,
+        *grid.arrays(), max(span * span, grid.max_ranges()), fitted, counts,
+    )
+    out = np.empty_like(fitted)
+    out[sequence] = fitted
+    counts_out = np.empty_like(counts)
+    counts_out[sequence] = counts
+    return out, counts_out
+
+
+def _kth_distance(points, centres, k):
+    """Distance from each of ``points[centres]`` to its k-th nearest point (itself first),
+    a hair longer so that the closed ball recomputed from coordinates holds all k."""
     from scipy.spatial import cKDTree
 
     tree = cKDTree(points)
-    rows = np.arange(len(points), dtype=np.int64) if rows is None else np.asarray(rows, dtype=np.int64)
-    chunk = max(1, _CHUNK * 40 // k)  # bounds the (chunk, k) index array near 40 MB
-    for start in range(0, len(rows), chunk):
-        centres = rows[start : start + chunk]
-        _, index = tree.query(points[centres], k=k, workers=-1)
-        indices = np.ascontiguousarray(index, dtype=np.int64).reshape(-1)
-        indptr = np.arange(0, len(centres) * k + 1, k, dtype=np.int64)
-        result = np.empty((len(centres), 4))
-        _quadric_csr(points, centres, indptr, indices, np.ascontiguousarray(orient[centres]), result)
-        out[centres] = result
-    return out
+    # Query in the tree's leaf order: consecutive queries then share cache lines (1M
+    # unordered points: half the query time).
+    rank = np.empty(len(points), dtype=np.int64)
+    rank[tree.indices] = np.arange(len(points))
+    sequence = np.argsort(rank[centres], kind="stable")
+    distance, _ = tree.query(points[centres[sequence]], k=k, workers=-1)
+    kth = np.empty(len(centres))
+    kth[sequence] = np.asarray(distance, dtype=np.float64).reshape(len(centres), k)[:, -1]
+    return kth * (1.0 + 1e-9) + 1e-300
 
 
 def _quadric(points, faces, neighbors, radius, normals):
     """(n, 4) array of K, H, k1, k2 from the quadric fit."""
-    from scipy.spatial import cKDTree
-
-
     mode, size = _neighborhood(neighbors, radius, points)
     orient = _orientation(points, faces, _as_normals(normals, len(points)))
-    # Work in a spatially coherent order: neighbours then sit close in memory (1M unordered
-    # points: the k-nearest queries take half the time). Results go back to input order.
+    everyone = np.arange(len(points), dtype=np.int64)
     if mode == "knn":
-        order = cKDTree(points).indices
-    else:
-        grid = build_grid(points, size)
-        order = grid.order
-    points = np.ascontiguousarray(points[order])
-    orient = np.ascontiguousarray(orient[order])
-    out = np.empty((len(points), 4))
-    if mode == "knn":
-        _knn_fit(points, orient, size, out)
-    else:
-        grid = build_grid(points, size)
-        sequence = locality_order(grid, points)
-        centres = points[sequence]
-        counts = np.empty(len(points), dtype=np.int64)
-        fitted = np.empty((len(points), 4))
-        _quadric_ball(
-            np.ascontiguousarray(centres[:, 0]), np.ascontiguousarray(centres[:, 1]),
-            np.ascontiguousarray(centres[:, 2]), np.ascontiguousarray(orient[sequence]),
-            size, MIN_BALL_POINTS, MAX_FIT_POINTS, *grid.arrays(), grid.max_ranges(), fitted, counts,
-        )
-        out[sequence] = fitted
-        sparse = sequence[counts < MIN_BALL_POINTS]
-        if len(sparse):
-            _knn_fit(points, orient, min(MIN_BALL_POINTS, len(points)), out, rows=sparse)
-    result = np.empty_like(out)
-    result[order] = out
-    return result
+        # the k nearest = the closed ball out to the k-th nearest distance (ties included)
+        out, _ = _ball_fit(points, everyone, orient, _kth_distance(points, everyone, size), 0)
+        return out
+    out, counts = _ball_fit(points, everyone, orient, np.full(len(points), size), MIN_BALL_POINTS)
+    sparse = np.flatnonzero(counts < MIN_BALL_POINTS)
+    if len(sparse):
+        k = min(MIN_BALL_POINTS, len(points))
+        refit, _ = _ball_fit(points, sparse, orient[sparse], _kth_distance(points, sparse, k), 0)
+        out[sparse] = refit
+    return out
 
 
 # --------------------------------------------------------------------------- public API
@@ -657,7 +624,7 @@ def gaussian_curvature(
         choice, docs/curvature.md).
     neighbors : int, optional
         Quadric fit over the ``neighbors`` nearest points (>= 6, the point included;
-        capped at n).
+        capped at n; more than 128 are thinned as a large ball is, see Notes).
     radius : float, optional
         Quadric fit over the ball of this radius instead (model units).
     normals : (n, 3) float, optional
@@ -686,7 +653,8 @@ def gaussian_curvature(
     one, so they neither break nor distort the CCH; with no valid face at all, 0.
 
     The quadric fit: for each point, its neighbourhood (the ``neighbors`` nearest points,
-    itself included, or the closed ball of ``radius``, default :func:`auto_radius`; a ball
+    itself included, as the closed ball out to the k-th distance, so ties there are all
+    in; or the closed ball of ``radius``, default :func:`auto_radius`; a ball
     with fewer than 10 points is replaced by the 10 nearest, and one of ``m > 128`` points
     enters the least squares through about 128 of them, those whose ``1024 |d|^2 / r^2``
     has a fractional part below ``128 / m``, a choice that is invariant under rigid motion
