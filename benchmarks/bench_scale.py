@@ -51,6 +51,14 @@ def worker_peak_rss_mb() -> float:
     return worker_resource.getrusage(worker_resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
+def cpu_seconds() -> float:
+    """User + system CPU seconds of this process so far (all its threads)."""
+    import resource as worker_resource
+
+    usage = worker_resource.getrusage(worker_resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
 def make_cloud(n: int, folder: Path, seed: int = 0) -> None:
     """Write points.npy and curvature.npy for n bunny-surface points, in blocks."""
     from cchsal.io import read
@@ -94,14 +102,16 @@ def run_single(folder: Path, radius: float, curvature_mode: str) -> dict:
         from cchsal.curvature import gaussian_curvature
 
         gaussian_curvature(tiny)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), cpu_seconds()
         curvature = gaussian_curvature(points)
         out["curvature_s"] = time.perf_counter() - t0
+        out["curvature_cpu_s"] = cpu_seconds() - c0
     else:
         curvature = np.load(folder / "curvature.npy")
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), cpu_seconds()
     saliency = cch_saliency(points, curvature, radius=radius)
     out["cch_s"] = time.perf_counter() - t0
+    out["cch_cpu_s"] = cpu_seconds() - c0
     np.save(folder / "single_saliency.npy", saliency)
     if curvature_mode == "auto":
         np.save(folder / "single_curvature.npy", curvature)
@@ -111,31 +121,26 @@ def run_single(folder: Path, radius: float, curvature_mode: str) -> dict:
 
 
 def run_tiled(folder: Path, radius: float, curvature_mode: str, workers: int, tiles) -> dict:
-    import distributed
-
-    from cchsal.tiling import saliency_file
+    from cchsal.tiling import _local_cluster, saliency_file
 
     t0 = time.perf_counter()
-    cluster = distributed.LocalCluster(
-        n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None
-    )
-    client = distributed.Client(cluster)
-    from cchsal.tiling import _warm_up
-
-    client.run(_warm_up)
+    cluster, client = _local_cluster(workers)  # what saliency_file starts without a scheduler
     startup = time.perf_counter() - t0
     curvature = "auto" if curvature_mode == "auto" else str(folder / "curvature.npy")
-    t0 = time.perf_counter()
+    workers_cpu = sum(client.run(cpu_seconds).values())
+    t0, c0 = time.perf_counter(), cpu_seconds()
     result = saliency_file(
         folder / "points.npy", folder / "tiled_saliency.npy", curvature=curvature, radius=radius,
         tiles=tiles, scheduler=client, work_dir=folder,
     )
     wall = time.perf_counter() - t0
+    driver_cpu = cpu_seconds() - c0
+    workers_cpu = sum(client.run(cpu_seconds).values()) - workers_cpu
     worker_rss = sorted(client.run(worker_peak_rss_mb).values())
     client.close()
     cluster.close()
     return dict(
-        startup_s=startup, wall_s=wall, timings=result.timings, pairs=int(result.histogram.sum()),
+        startup_s=startup, wall_s=wall, driver_cpu_s=driver_cpu, workers_cpu_s=workers_cpu, timings=result.timings, pairs=int(result.histogram.sum()),
         bins=result.bins, n_tiles=result.n_tiles, busy_tiles=int((result.tile_points[:, 0] > 0).sum()),
         halo_points=int(result.tile_points[:, 1].sum()), refits=result.curvature_refits,
         global_refits=result.curvature_global_refits, driver_rss_mb=peak_rss_mb(), worker_rss_mb=worker_rss,
@@ -208,21 +213,25 @@ def main() -> None:
         rows.append((n, single, tiled))
         for name in ("points.npy", "curvature.npy", "single_saliency.npy", "tiled_saliency.npy", "single_curvature.npy"):
             (folder / name).unlink(missing_ok=True)
-    print("\n| N | pairs | single CCH s | tiled CCH s (histogram + saliency) | tiled total s | cluster start s "
-          "| single peak RSS MB | driver peak RSS MB | worker peak RSS MB | ns per pair-visit x core |")
-    print("|" + "---|" * 10)
+    print(
+        "\n| N | pairs | single CCH s (CPU s) | tiled CCH s | tiled / single | tiled total s (workers + driver CPU s) "
+        "| cluster start s | single peak RSS MB | driver peak RSS MB | worker peak RSS MB | ns per pair-visit x core |"
+    )
+    print("|" + "---|" * 11)
     for n, single, tiled in rows:
         t = tiled["timings"]
         cch_tiled = t["histogram"] + t["saliency"]
-        per_pair = cch_tiled * cores / (2 * tiled["pairs"]) * 1e9
+        per_pair = cch_tiled * min(cores, args.workers) / (2 * tiled["pairs"]) * 1e9
+        workers = " / ".join(f"{v:.0f}" for v in tiled["worker_rss_mb"])
+        cpu = f"{tiled['workers_cpu_s']:.0f} + {tiled['driver_cpu_s']:.0f}"
+        if single:
+            left = f"{single['cch_s']:.1f} ({single['cch_cpu_s']:.0f}) | {cch_tiled:.1f} | {cch_tiled / single['cch_s']:.2f}"
+            rss = f"{single['rss_mb']:.0f}"
+        else:
+            left, rss = f"- | {cch_tiled:.1f} | -", "-"
         print(
-            f"| {n:,} | {tiled['pairs']:.3g} | {single['cch_s']:.1f} | {cch_tiled:.1f} | {tiled['wall_s']:.1f} "
-            f"| {tiled['startup_s']:.1f} | {single['rss_mb']:.0f} | {tiled['driver_rss_mb']:.0f} "
-            f"| {' / '.join(f'{v:.0f}' for v in tiled['worker_rss_mb'])} | {per_pair:.2f} |"
-            if single else
-            f"| {n:,} | {tiled['pairs']:.3g} | - | {cch_tiled:.1f} | {tiled['wall_s']:.1f} | {tiled['startup_s']:.1f} "
-            f"| - | {tiled['driver_rss_mb']:.0f} | {' / '.join(f'{v:.0f}' for v in tiled['worker_rss_mb'])} "
-            f"| {per_pair:.2f} |"
+            f"| {n:,} | {tiled['pairs']:.3g} | {left} | {tiled['wall_s']:.1f} ({cpu}) | {tiled['startup_s']:.1f} "
+            f"| {rss} | {tiled['driver_rss_mb']:.0f} | {workers} | {per_pair:.2f} |"
         )
     print(f"\nload average at end {os.getloadavg()[0]:.1f}")
 

@@ -206,6 +206,20 @@ def test_curvature_of_outliers_found_beyond_the_halo():
     np.testing.assert_allclose(result.curvature, expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
 
 
+def test_curvature_k_nearest_mode_when_most_points_are_duplicated():
+    from cchsal.curvature import auto_radius
+
+    rng = np.random.default_rng(2)
+    u = rng.random((500, 2))
+    surface = np.column_stack([u, 0.1 * np.sin(4 * u[:, 0]) * np.cos(3 * u[:, 1])])
+    points = np.repeat(surface, 10, axis=0)[rng.permutation(5000)]
+    assert auto_radius(points) is None  # spacing 0: the default is the k-nearest fit
+    expected = gaussian_curvature(points)
+    result = tiled_cch(points, "auto", radius=0.1, tiles=3, scheduler="sync", chunk_size=1_000)
+    # the sums run in another grid order here, so the values agree to rounding only
+    np.testing.assert_allclose(result.curvature, expected, rtol=1e-6, atol=1e-8 * np.abs(expected).max())
+
+
 # ------------------------------------------------------------------------------ Dask
 
 
@@ -344,7 +358,7 @@ def test_out_array_and_convenience_wrapper(cloud):
     np.testing.assert_allclose(s, saliency, rtol=1e-12)
 
 
-def test_numba_threads_are_restored_by_the_caller_only():
+def test_task_threads():
     before = numba.get_num_threads()
     tiling._set_threads(None)
     assert numba.get_num_threads() == before

@@ -18,16 +18,17 @@ Data flow (the driver streams, the tasks hold one tile):
    centroid, a strided sample for the tile boundaries, and the curvature if it is given.
 2. **Tile**: a second streaming pass writes every point to its core tile and to the halo of
    every other tile within reach, as raw ``float64`` coordinates and ``int64`` input
-   indices in a work directory (one set of files per tile, memory-mapped by the tasks).
+   indices in a work directory (one set of files per tile, read only by its own tasks;
+   the curvature of all points sits in one ``.npy`` that tasks memory-map and gather from).
 3. **Curvature** (``curvature="auto"``): what :func:`cchsal.curvature.gaussian_curvature`
    computes by default, per tile. Its ball radius (``auto_radius``) comes from the whole
    cloud: the same strided sample, its exact neighbour distances found by one streaming
    pass. Each task fits its core points over the core plus a band of that radius of its
    halo, which holds every ball; the band's row grid is put on the whole cloud's origin
-   and its points in input order, so each ball is walked in the untiled order. Points
-   whose ball is too sparse are refitted, as untiled, over their exact nearest points:
-   found in the tile file when they are closer than the halo width, else (isolated
-   outliers) in the whole cloud by one more streaming pass. (When the spacing is 0 the
+   and its points in input order, so each ball is summed in the untiled order. Points
+   whose ball is too sparse are refitted, as untiled, over the ball out to their k-th
+   nearest point: found in the tile file when it is closer than the halo width, else
+   (isolated outliers) in the whole cloud by two more streaming passes. (When the spacing is 0 the
    default is a k-nearest fit; then the band is widened until every core point has k
    points within its width, and the rest is refitted the same way.)
 4. **Quantize** with the global range; **histogram** pass (partial H per tile, summed in a
@@ -137,8 +138,9 @@ class TiledResult:
     tile_points : (n_tiles, 2) int64
         Core and halo point count of every tile.
     curvature_refits : int
-        Points whose curvature neighbourhood was not certified inside their tile's thin
-        band and was refitted from an exact search (tile file or whole cloud).
+        Points refitted over their exact nearest points (``curvature="auto"``): a ball
+        too sparse for the fit, as untiled, or a k-nearest neighbourhood not certified
+        inside the tile's band.
     curvature_global_refits : int
         Of those, the points whose neighbours reached beyond the tile's halo.
     timings : dict of str to float
@@ -748,12 +750,13 @@ def _gap_to_outside(points, rectangle, axes, width):
 
 
 def _fit_at(neighbourhood, centroid, k):
-    """Curvature at ``neighbourhood[0]`` fitted over exactly these ``k`` points.
+    """Curvature at ``neighbourhood[0]`` from its k-nearest fit, over these points alone.
 
-    The k-nearest fit of :func:`gaussian_curvature` at a point uses its ``k`` nearest
-    points in distance order; run on those ``k`` points alone (the nearest, at distance 0,
-    first), its neighbours are all of them in the same order, so the value is the one the
-    untiled run computes.
+    The k-nearest fit of :func:`gaussian_curvature` at a point uses every point within
+    its k-th nearest distance (ties included). ``neighbourhood`` holds those and maybe a
+    few more just beyond; run on it, the fit at its first point finds the same k-th
+    distance and the same ball, so the value is the untiled one (to rounding: the sums
+    run in another order).
     """
     from cchsal.curvature import gaussian_curvature
 
@@ -803,9 +806,8 @@ def _curvature_task(task: _TileTask):
 
             def fit(band):
                 # The anchor (far off in x, at the cloud's minimum y and z) puts the tile's
-                # row grid on the whole cloud's origin, so every ball is walked in the
-                # untiled order: that order decides which points a ball of more than
-                # MAX_FIT_POINTS strides through.
+                # row grid on the whole cloud's origin, so every ball is summed in the
+                # untiled order and the values agree to the last bit, not just to rounding.
                 anchored = np.concatenate([band, anchor])
                 return gaussian_curvature(anchored, radius=rho, normals=anchored - centroid)[:-1]
 
@@ -830,20 +832,50 @@ def _curvature_task(task: _TileTask):
             values = _fit_band(points, rows, n, lambda band: gaussian_curvature(band, neighbors=k, normals=band - centroid))
     uncertain = np.zeros(0, dtype=np.int64)
     if refit.size:
-        # exact nearest points in the tile file; right when they are closer than anything
-        # the halo could have missed (it holds every point within halo_width of the core)
+        # Their neighbourhood is the ball out to the k-th nearest distance (ties included),
+        # found in the tile file; right when it is closer than anything the halo could have
+        # missed (the halo holds every point within halo_width of the core).
         k = task.refit_neighbors
         kk = min(k, len(points))
-        distance, neighbours = cKDTree(points).query(core[refit], k=kk)
-        distance = distance.reshape(len(refit), kk)
-        neighbours = neighbours.reshape(len(refit), kk)
+        tree = cKDTree(points)
+        distance, _ = tree.query(core[refit], k=kk)
+        reach = _refit_reach(np.asarray(distance).reshape(len(refit), kk)[:, -1])
         gap = _gap_to_outside(core[refit], task.rectangle, task.axes, task.halo_width)
-        certain = (kk == k) & (distance[:, -1] < gap * (1.0 - 1e-9))
+        certain = (kk == k) & (reach < gap * (1.0 - 1e-9))
         for row in np.flatnonzero(certain):
-            values[refit[row]] = _fit_at(points[neighbours[row]], centroid, k)
+            centre = refit[row]
+            members = [j for j in tree.query_ball_point(points[centre], reach[row]) if j != centre]
+            values[centre] = _fit_at(points[[centre] + members], centroid, k)
         uncertain = refit[~certain]
     values.tofile(_tile_paths(task.work, task.tile)["curvature"])
     return dict(refits=int(refit.size), uncertain_index=index[uncertain], uncertain_points=core[uncertain])
+
+
+def _refit_reach(kth_distance):
+    """A radius holding the k-nearest ball of the curvature fit (k-th distance x (1 + 1e-9))
+    with room to spare; the fit recomputes the exact ball from the coordinates."""
+    return (kth_distance * (1.0 + 1e-9) + 1e-300) * (1.0 + _MARGIN)
+
+
+def _streaming_neighbourhoods(source, queries, k, chunk_size):
+    """For each query point (a point of the source): itself, then every other source point
+    within :func:`_refit_reach` of its k-th nearest distance. Two streaming passes."""
+    from scipy.spatial import cKDTree
+
+    distance, _ = _streaming_knn(source, queries, k, chunk_size)
+    reach = _refit_reach(distance[:, -1])
+    found = [[] for _ in range(len(queries))]
+    for _, block in source.chunks(chunk_size):
+        tree = cKDTree(block)
+        for row, members in enumerate(tree.query_ball_point(queries, reach)):
+            if members:
+                found[row].append(block[members])
+    out = []
+    for row, centre in enumerate(queries):
+        ball = np.concatenate(found[row])
+        itself = np.flatnonzero((ball == centre).all(axis=1))[0]  # duplicates are equal anyway
+        out.append(np.concatenate([centre[None, :], np.delete(ball, itself, axis=0)]))
+    return out
 
 
 def _streaming_knn(source, queries, k, chunk_size):
@@ -925,15 +957,7 @@ class _DaskExecutor:
         elif isinstance(scheduler, str):
             self.client = distributed.Client(scheduler)
         else:
-            cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-            workers = n_workers or max(1, cores or 1)
-            # One task thread per process: numba then owns the threads of its worker.
-            self._cluster = distributed.LocalCluster(
-                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-            )
-            self.client = distributed.Client(self._cluster)
-            # load the cached numba kernels in every worker now, not in the first pass
-            self.client.run(_warm_up)
+            self._cluster, self.client = _local_cluster(n_workers)
         self.client.wait_for_workers(1)
         self.startup = time.perf_counter() - started
         self.threads = self._threads_by_worker()
@@ -944,7 +968,7 @@ class _DaskExecutor:
         workers = self.client.scheduler_info(n_workers=-1)["workers"] if _accepts_n_workers(self.client) else (
             self.client.scheduler_info()["workers"]
         )
-        cores = self.client.run(lambda: len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count())
+        cores = self.client.run(_cores)
         per_host = {}
         for address, info in workers.items():
             per_host[info["host"]] = per_host.get(info["host"], 0) + int(info["nthreads"])
@@ -980,6 +1004,31 @@ class _DaskExecutor:
             self.client.close()
         if self._cluster is not None:
             self._cluster.close()
+
+
+def _cores():
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _local_cluster(n_workers=None):
+    """A ``LocalCluster`` for the tiles and its client: ``(cluster, client)``.
+
+    One task thread per worker process (default: one worker per core), so that numba owns
+    the threads of its worker. The numba kernels hold the GIL for as long as a tile
+    takes, which starves a worker's heartbeat: the scheduler's time-out for silent workers
+    is lifted, and the workers' statistical profiler (a sampling thread) is off.
+    """
+    dask = _optional.require("dask", "Tiled saliency on a Dask cluster")
+    distributed = _optional.require("distributed", "Tiled saliency on a Dask cluster")
+    settings = {"distributed.scheduler.worker-ttl": None, "distributed.worker.profile.enabled": False}
+    with dask.config.set(settings):
+        cluster = distributed.LocalCluster(
+            n_workers=n_workers or _cores(), threads_per_worker=1, processes=True, dashboard_address=None,
+        )
+        client = distributed.Client(cluster)
+    # load the cached numba kernels in every worker now, not in the first pass
+    client.run(_warm_up)
+    return cluster, client
 
 
 def _warm_up():
@@ -1295,7 +1344,7 @@ def tiled_cch(
             uncertain_points = np.concatenate([r["uncertain_points"] for r in reports])
             global_refits = len(uncertain_index)
             if global_refits:
-                _, neighbourhoods = _streaming_knn(src, uncertain_points, refit_neighbors, chunk_size)
+                neighbourhoods = _streaming_neighbourhoods(src, uncertain_points, refit_neighbors, chunk_size)
                 for row, i in enumerate(uncertain_index):
                     curvature_all[i] = _fit_at(neighbourhoods[row], centroid, refit_neighbors)
             for start in range(0, n, chunk_size):
