@@ -98,7 +98,7 @@ def test_torus_against_analytic():
     points, faces = synthetic.torus_mesh(major, minor, 128, 64)
     truth_k = synthetic.torus_gaussian_curvature(points, major, minor)
     truth_h = synthetic.torus_mean_curvature(points, major, minor)
-    # K spans -4.76 .. 2.56, H 1.28 .. 2.0; one-ring operators: max error 0.0041 and 0.00055
+    # K spans -4.76 .. 2.56, H 0.95 .. 2.05; one-ring operators: max error 0.0041 and 0.00055
     assert np.abs(gaussian_curvature(points, faces, method="angle_defect") - truth_k).max() < 0.01
     assert np.abs(mean_curvature(points, faces, method="cotangent") - truth_h).max() < 0.002
     # quadric fit, default neighbourhood: median 0.14 / max 0.32 for K, median 0.10 for H

@@ -100,7 +100,7 @@ def auto_neighbors(n_points: int) -> int:
 
 #: Neighbour rank whose distance estimates the area per point in :func:`auto_radius`.
 _SPACING_RANK = 8
-#: At most this many points (evenly spaced in input order) estimate the spacing.
+#: About this many points (every (n // _SPACING_SAMPLE)-th) estimate the spacing.
 _SPACING_SAMPLE = 50000
 
 
@@ -109,8 +109,9 @@ def auto_radius(points) -> float | None:
 
     The area per point ``a`` comes from the distance ``d8`` of every point to its 8th
     nearest neighbour (a surface sampled at density ``1/a`` has ``median(pi d8^2) / a``
-    close to ``8 - 1/3``); the radius is ``sqrt(auto_neighbors(n) a / pi)``. Clouds of more
-    than 50,000 points estimate it on 50,000 of them, evenly spaced in input order.
+    close to ``8 - 1/3``); the radius is ``sqrt(auto_neighbors(n) a / pi)``. Clouds of
+    100,000 points or more estimate it on every ``(n // 50000)``-th point in input order
+    (so there, reordering the points can move the radius by a fraction of a percent).
 
     Parameters
     ----------
