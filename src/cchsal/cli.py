@@ -196,8 +196,72 @@ def _add_saliency(sub) -> None:
     p.add_argument("input", help="mesh (.obj .ply .off .stl) or point cloud (.ply .xyz .pts .txt .csv .npy .las .laz)")
     p.add_argument("-o", "--output", default=None, help="output file; format from the suffix")
     _add_saliency_options(p)
+    big = p.add_argument_group(
+        "large clouds (tiled, out of core, on Dask; CCH only)",
+        "Any of these switches to the tiled engine: the cloud is split into tiles with a halo of r, "
+        "streamed from disk, and the result is identical to the in-memory one. Output .las/.laz/.npy.",
+    )
+    big.add_argument("--tiles", type=_tiles_arg, default=None, metavar="auto|N", help="number of tiles (auto: by size)")
+    where = big.add_mutually_exclusive_group()
+    where.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS",
+        help="a Dask scheduler such as tcp://host:8786 (its workers must see --work-dir), or 'sync' for no Dask",
+    )
+    where.add_argument("--workers", type=int, default=None, metavar="N", help="local Dask workers (default: one per core)")
+    big.add_argument("--work-dir", default=None, help="folder for the temporary tile files (default: the output's folder)")
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
     p.set_defaults(run=_run_saliency)
+
+
+def _tiles_arg(text: str):
+    if text == "auto":
+        return "auto"
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or an integer >= 1; got {text!r}") from exc
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or an integer >= 1; got {text!r}")
+    return value
+
+
+def _run_tiled(args, ui: UI, out: str) -> int:
+    from cchsal.tiling import saliency_file
+
+    if args.method != "cch":
+        raise InputError("--tiles, --scheduler and --workers run CCH saliency only; drop --method lee")
+    if args.curvature not in ("auto", "quadric"):
+        raise InputError("the tiled engine fits curvature by quadrics on the point cloud: use --curvature auto")
+    if args.workers is not None and args.workers < 1:
+        raise InputError(f"--workers must be >= 1; got {args.workers}")
+    for name in ("radius", "radius_frac"):
+        value = getattr(args, name)
+        if value is not None and not value > 0:
+            raise InputError(f"--{name.replace('_', '-')} must be > 0; got {value}")
+    if not Path(args.input).exists():
+        raise InputError(f"{args.input}: no such file")
+    radius = args.radius
+    if args.radius_frac is not None:
+        from cchsal.tiling import _Source
+
+        lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+        for _, block in _Source(args.input).chunks(1 << 20):  # one cheap streaming pass
+            lo, hi = np.minimum(lo, block.min(axis=0)), np.maximum(hi, block.max(axis=0))
+        radius = args.radius_frac * float(np.linalg.norm(hi - lo))
+    t0 = time.perf_counter()
+    try:
+        result = saliency_file(
+            args.input, out, radius=radius, bins=args.bins, quantization=args.quantization,
+            tiles=args.tiles or "auto", scheduler=args.scheduler, n_workers=args.workers,
+            work_dir=args.work_dir, progress=ui.interactive,
+        )  # fmt: skip
+    except (ValueError, TypeError) as exc:
+        raise InputError(f"{args.input}: {exc}") from exc
+    ui.say(f"input      {args.input}: {result.n_points:,} points, {result.n_tiles} tiles")
+    ui.say(f"radius     {result.radius:.6g}   bins {result.bins}   quantization {args.quantization}")
+    ui.say(f"written    {out}")
+    ui.say(f"time       {time.perf_counter() - t0:.2f} s")
+    return EXIT_OK
 
 
 def _write_result(out: str, surface, values, ui: UI, name: str = "saliency") -> None:
@@ -213,6 +277,8 @@ def _write_result(out: str, surface, values, ui: UI, name: str = "saliency") -> 
 def _run_saliency(args, ui: UI) -> int:
     out = args.output or _default_output(args.input)
     _check_output(out, [args.input])
+    if args.tiles is not None or args.scheduler is not None or args.workers is not None:
+        return _run_tiled(args, ui, out)
     t0 = time.perf_counter()
     surface = _read(args.input, ui)
     result = _compute(surface, args, ui)
@@ -396,6 +462,229 @@ def _run_sample(args, ui: UI) -> int:
     return EXIT_OK
 
 
+# --------------------------------------------------------------------------- simplify and metro
+
+
+def _read_mesh(path: str, ui: UI):
+    surface = _read(path, ui)
+    if not surface.is_mesh:
+        raise InputError(f"{path}: is a point cloud (no faces); this command needs a triangle mesh")
+    return surface
+
+
+def _add_simplify(sub) -> None:
+    from cchsal.defaults import DEFAULT_QUANTIZATION, QEM_ALPHA_PERCENTILE, QEM_LAMBDA
+    from cchsal.experiments.simplification import DEFAULT_WEIGHT_MODE
+
+    p = sub.add_parser(
+        "simplify",
+        help="simplify a mesh by saliency-weighted quadric edge collapse (CCH-QEM)",
+        description=(
+            "Collapse edges by Garland-Heckbert quadric error (QEM) down to --faces triangles, each "
+            "vertex quadric weighted by its saliency as in the paper (III-C, eq. 7), and write the "
+            "simplified mesh as PLY."
+        ),
+        epilog=(
+            "examples:\n"
+            "  cchsal simplify bunny.obj -o bunny-1k.ply --faces 1000                  # CCH-QEM\n"
+            "  cchsal simplify bunny.obj -o bunny-qem.ply --faces 1000 --weights none   # plain QEM\n"
+            "  cchsal simplify cow.obj -o cow-lee.ply --faces 1000 --weights lee        # Lee-QEM\n"
+            "  cchsal saliency cow.obj -o cow.npy && cchsal simplify cow.obj -o cow-1k.ply --faces 1000 --weights cow.npy\n"
+            "  cchsal metro bunny.obj bunny-1k.ply                                      # its error\n\n"
+            "--weights: cch or lee (computed here), none (plain QEM), or FILE.npy holding one saliency\n"
+            "value >= 0 per vertex of the input.\n"
+            f"--weight-mode {DEFAULT_WEIGHT_MODE} (default): eq. 7 on S / mean(S), every weight at least 1\n"
+            "(plain QEM's). --weight-mode paper: eq. 7 as the paper writes it (W = lam*S if S >= alpha, else\n"
+            "S), which gives a zero quadric to every vertex with S = 0; CCH saliency is exactly 0 on about\n"
+            "half of the bunny, and that half collapses into a few large triangles (Hausdorff error about\n"
+            "15 % of the diagonal at 1000 faces; see docs/results-simplification.md). A closed mesh loses\n"
+            "two faces per collapse, so an odd --faces gives one face less."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("input", help="triangle mesh (.obj .ply .off .stl)")
+    p.add_argument("-o", "--output", required=True, help="output mesh (.ply)")
+    p.add_argument("--faces", type=int, required=True, metavar="N", help="target number of faces")
+    p.add_argument("--weights", default="cch", metavar="cch|lee|none|FILE.npy", help="vertex weights (default: cch)")
+    p.add_argument(
+        "--weight-mode", choices=("normalized", "paper"), default=DEFAULT_WEIGHT_MODE,
+        help=f"saliency -> weight (default {DEFAULT_WEIGHT_MODE}; 'paper' is eq. 7 as written)",
+    )  # fmt: skip
+    p.add_argument("--lam", type=float, default=QEM_LAMBDA, help=f"eq. 7's lambda (default {QEM_LAMBDA:g})")
+    p.add_argument(
+        "--alpha-percentile", type=float, default=QEM_ALPHA_PERCENTILE, metavar="P",
+        help=f"eq. 7's alpha as a percentile of the saliency (default {QEM_ALPHA_PERCENTILE:g})",
+    )  # fmt: skip
+    p.add_argument(
+        "--curvature", default=None, choices=("auto", "quadric", "angle_defect", "cotangent"),
+        help="curvature estimator of --weights cch|lee (default auto)",
+    )  # fmt: skip
+    p.add_argument(
+        "--quantization", default=None, choices=("uniform", "clipped"),
+        help=f"CCH quantization of --weights cch (default {DEFAULT_QUANTIZATION})",
+    )  # fmt: skip
+    p.add_argument("--quiet", action="store_true", help="no progress or summary")
+    p.set_defaults(run=_run_simplify)
+
+
+def _saliency_file(path: str, n_points: int, input_path: str) -> np.ndarray:
+    """Per-vertex saliency from a .npy file, checked against the input mesh."""
+    try:
+        values = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"--weights {path}: not a readable .npy array ({exc})") from exc
+    if values.ndim == 2 and values.shape[1] == 1:
+        values = values[:, 0]
+    if values.ndim != 1:
+        raise InputError(f"--weights {path}: expected one value per vertex, shape ({n_points},); got {values.shape}")
+    if values.shape[0] != n_points:
+        raise InputError(
+            f"--weights {path}: holds {values.shape[0]} values but {input_path} has {n_points} vertices"
+        )
+    if not np.issubdtype(values.dtype, np.number) or np.issubdtype(values.dtype, np.complexfloating):
+        raise InputError(f"--weights {path}: expected real numbers; got dtype {values.dtype}")
+    values = values.astype(np.float64)
+    bad = int((~np.isfinite(values)).sum())
+    if bad:
+        raise InputError(f"--weights {path}: {bad} NaN or infinite value(s)")
+    negative = int((values < 0).sum())
+    if negative:
+        raise InputError(f"--weights {path}: saliency must be >= 0; got {negative} negative value(s)")
+    return values
+
+
+def _run_simplify(args, ui: UI) -> int:
+    import warnings
+
+    from cchsal.defaults import DEFAULT_QUANTIZATION
+    from cchsal.io import write
+    from cchsal.simplify import saliency_weights, simplify
+
+    _check_output(args.output, [args.input])
+    if Path(args.output).suffix.lower() != ".ply":
+        raise InputError(f"{args.output}: the simplified mesh is written as PLY; use a .ply output")
+    if args.faces < 1:
+        raise InputError(f"--faces must be >= 1; got {args.faces}")
+    if not (np.isfinite(args.lam) and args.lam > 0):
+        raise InputError(f"--lam must be > 0; got {args.lam:g}")
+    if not 0 <= args.alpha_percentile <= 100:
+        raise InputError(f"--alpha-percentile must be in [0, 100]; got {args.alpha_percentile:g}")
+    kind = args.weights.lower() if args.weights.lower() in ("cch", "lee", "none") else "file"
+    if args.curvature is not None and kind not in ("cch", "lee"):
+        raise InputError("--curvature applies to --weights cch or lee only")
+    if args.quantization is not None and kind != "cch":
+        raise InputError("--quantization applies to --weights cch only")
+    if kind == "file" and not Path(args.weights).is_file():
+        raise InputError(f"--weights {args.weights}: no such file (expected cch, lee, none or a .npy file)")
+    if kind == "file" and Path(args.weights).suffix.lower() != ".npy":
+        raise InputError(f"--weights {args.weights}: expected cch, lee, none or a .npy file")
+    t0 = time.perf_counter()
+    surface = _read_mesh(args.input, ui)
+    if args.faces > len(surface.faces):
+        raise InputError(f"--faces must be <= the {len(surface.faces):,} faces of {args.input}; got {args.faces}")
+
+    saliency_text = "none (plain QEM)"
+    weights = None
+    if kind in ("cch", "lee"):
+        args.method, args.radius, args.radius_frac, args.bins = kind, None, None, None
+        args.curvature = args.curvature or "auto"
+        args.quantization = args.quantization or DEFAULT_QUANTIZATION
+        result = _compute(surface, args, ui)
+        values = result.saliency
+        saliency_text = f"{kind} (curvature {result.curvature_method}" + (
+            f", quantization {result.quantization})" if kind == "cch" else ")"
+        )
+    elif kind == "file":
+        values = _saliency_file(args.weights, surface.n_points, args.input)
+        saliency_text = f"from {args.weights}"
+    if kind != "none":
+        try:
+            weights = saliency_weights(values, lam=args.lam, alpha_percentile=args.alpha_percentile, mode=args.weight_mode)
+        except (ValueError, TypeError) as exc:
+            raise InputError(f"--weights {args.weights}: {exc}") from exc
+
+    with ui.step(f"simplifying {len(surface.faces):,} -> {args.faces:,} faces"), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            points, faces = simplify(surface.points, surface.faces, target_faces=args.faces, weights=weights)
+        except (ValueError, TypeError) as exc:
+            raise InputError(f"{args.input}: {exc}") from exc
+    for warning in caught:
+        ui.warn(str(warning.message))
+    with ui.step(f"writing {args.output}"):
+        write(args.output, points, faces)
+
+    ui.say(f"input      {surface.path}: {surface.n_points:,} points, {len(surface.faces):,} faces")
+    ui.say(f"saliency   {saliency_text}")
+    if weights is not None:
+        used = np.unique(surface.faces)
+        ui.say(
+            f"weights    {args.weight_mode} (lam {args.lam:g}, alpha = {args.alpha_percentile:g}th percentile); "
+            f"min {weights[used].min():.3g}  max {weights[used].max():.3g}  zero {np.mean(weights[used] == 0):.1%}"
+        )
+    else:
+        ui.say("weights    none")
+    ui.say(f"output     {len(points):,} vertices, {len(faces):,} faces")
+    ui.say(f"written    {args.output}")
+    ui.say(f"time       {time.perf_counter() - t0:.2f} s")
+    return EXIT_OK
+
+
+def _add_metro(sub) -> None:
+    p = sub.add_parser(
+        "metro",
+        help="Metro geometric error between two meshes (e.g. original and simplified)",
+        description=(
+            "Sample each mesh on its vertices, edges and faces and measure the exact distance of every "
+            "sample to the other mesh (Metro, Cignoni et al. 1998): max, mean and RMS both ways, absolute "
+            "and as a fraction of A's bounding-box diagonal, and the Hausdorff distance."
+        ),
+        epilog=(
+            "examples:\n"
+            "  cchsal metro bunny.obj bunny-1k.ply\n"
+            "  cchsal metro cow.obj cow-1k.ply --samples 500000 --seed 1\n\n"
+            "A -> B samples A and measures the distances to B; B -> A the reverse. The mean and RMS\n"
+            "are area-weighted (face samples); the max also covers vertex and edge samples. Needs libigl."
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("a", metavar="A", help="first mesh (the original)")
+    p.add_argument("b", metavar="B", help="second mesh (e.g. the simplified one)")
+    p.add_argument("--samples", type=int, default=None, metavar="N", help="face samples per direction (default 10 per face)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the sample positions (default 0)")
+    p.add_argument("--quiet", action="store_true", help="no progress (the results are still printed)")
+    p.set_defaults(run=_run_metro)
+
+
+def _run_metro(args, ui: UI) -> int:
+    from cchsal.metro import metro
+
+    if args.samples is not None and args.samples < 1:
+        raise InputError(f"--samples must be >= 1; got {args.samples}")
+    a = _read_mesh(args.a, ui)
+    b = _read_mesh(args.b, ui)
+    with ui.step("measuring"):
+        try:
+            result = metro(a.points, a.faces, b.points, b.faces, samples=args.samples, rng=args.seed)
+        except (ValueError, TypeError) as exc:
+            raise InputError(f"{args.a} / {args.b}: {exc}") from exc
+    diagonal = result["diagonal"]
+
+    def relative(value):
+        return f"{value / diagonal:.4e}" if diagonal > 0 else "nan"
+
+    print(f"A          {a.path}: {a.n_points:,} points, {len(a.faces):,} faces, bbox diagonal {diagonal:.6g}")
+    print(f"B          {b.path}: {b.n_points:,} points, {len(b.faces):,} faces")
+    print(f"{'':10s} {'max':>11s} {'mean':>11s} {'rms':>11s}   {'max/diag':>10s} {'mean/diag':>10s} {'rms/diag':>10s}")
+    for label, key in (("A -> B", "ab"), ("B -> A", "ba")):
+        mx, mean, rms = result[f"max_{key}"], result[f"mean_{key}"], result[f"rms_{key}"]
+        print(
+            f"{label:10s} {mx:11.4e} {mean:11.4e} {rms:11.4e}   {relative(mx):>10s} {relative(mean):>10s} {relative(rms):>10s}"
+        )
+    print(f"{'Hausdorff':10s} {result['hausdorff']:11.4e} {'':11s} {'':11s}   {relative(result['hausdorff']):>10s}")
+    return EXIT_OK
+
+
 # --------------------------------------------------------------------------- experiment
 
 
@@ -449,8 +738,59 @@ def _run_experiment_registration(args, ui: UI) -> int:
     return EXIT_OK
 
 
+def _add_experiment_simplification(experiments) -> None:
+    p = experiments.add_parser(
+        "simplification",
+        help="QEM, Lee-QEM and CCH-QEM with Metro errors (paper III-C, Figs. 10 and 11)",
+        description=(
+            "Simplify each model with QEM, Lee-QEM and CCH-QEM (eq. 7 as written and the normalized "
+            "variant; CCH with each curvature estimator and quantization) to a sweep of targets; write "
+            "a CSV of Metro errors, Markdown tables, Fig. 11-style plots, Fig. 10-style renders and the "
+            "simplified meshes (PLY)."
+        ),
+        epilog=(
+            "examples:\n"
+            "  cchsal experiment simplification --out report/simplification            # ~10 min\n"
+            "  cchsal experiment simplification --quick --out /tmp/simplification       # < 1 min\n"
+            "  cchsal experiment simplification --models bunny --targets 1000 2000"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--out", default="report/simplification", help="output folder (default report/simplification)")
+    p.add_argument("--quick", action="store_true", help="cow only, 1000 faces, the default CCH plus one combination")
+    p.add_argument("--models", nargs="+", default=None, metavar="MODEL", help="cow, bunny, horse or mesh paths")
+    p.add_argument("--targets", nargs="+", type=int, default=None, metavar="N", help="target faces (default 500 1000 2000 5000)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the Metro samples")
+    p.add_argument("--no-renders", action="store_true", help="skip the renders (plots and tables only)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(run=_run_experiment_simplification)
+
+
+def _run_experiment_simplification(args, ui: UI) -> int:
+    from cchsal.experiments.figures import MODELS
+    from cchsal.experiments.simplification import run_simplification_experiment
+
+    for model in args.models or ():
+        if model not in MODELS and not Path(model).is_file():
+            raise InputError(f"{model}: not one of {', '.join(MODELS)} and no such file")
+    for target in args.targets or ():
+        if target < 1:
+            raise InputError(f"--targets must be >= 1; got {target}")
+    progress = None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    result = run_simplification_experiment(
+        models=args.models, out_dir=args.out, targets=args.targets, quick=args.quick, seed=args.seed,
+        renders=not args.no_renders, progress=progress,
+    )  # fmt: skip
+    for note in result["notes"]:
+        ui.say(f"note       {note}")
+    for name, path in result["files"].items():
+        ui.say(f"written    {path} ({name})")
+    ui.say(f"time       {result['seconds']:.0f} s")
+    return EXIT_OK
+
+
 #: `cchsal experiment <name>` builders; other experiments add theirs here.
-_EXPERIMENTS = [_add_experiment_registration]
+_EXPERIMENTS = [_add_experiment_registration, _add_experiment_simplification]
 
 
 def _add_experiment(sub) -> None:
@@ -509,7 +849,7 @@ def _run_reproduce(args, ui: UI) -> int:
 
 #: Subcommand builders, in the order --help lists them. Other modules' commands are
 #: added by the functions below as they land.
-_COMMANDS = [_add_saliency, _add_info, _add_demo, _add_sample, _add_experiment, _add_reproduce]
+_COMMANDS = [_add_saliency, _add_info, _add_demo, _add_sample, _add_simplify, _add_metro, _add_experiment, _add_reproduce]
 
 
 def build_parser() -> argparse.ArgumentParser:
