@@ -157,3 +157,38 @@ def test_failed_run_keeps_existing_output(tmp_path):
 def test_unsupported_output_suffix(tmp_path):
     proc = run("saliency", COW, "-o", tmp_path / "o.docx")
     assert proc.returncode == 1 and "unsupported output extension" in proc.stderr
+
+
+def _small_las(path, n=6000):
+    laspy = pytest.importorskip("laspy")
+    rng = np.random.default_rng(0)
+    p = rng.random((n, 3))
+    header = laspy.LasHeader(point_format=3, version="1.2")
+    header.scales = [1e-4] * 3
+    header.offsets = [0, 0, 0]
+    las = laspy.LasData(header)
+    las.x, las.y = p[:, 0], p[:, 1]
+    las.z = np.sin(4 * p[:, 0]) * 0.2 + p[:, 1] * 0.1
+    las.intensity = np.arange(n) % 65535
+    las.write(path)
+
+
+def test_tiled_cli_equals_in_memory(tmp_path):
+    laspy = pytest.importorskip("laspy")
+    src = tmp_path / "cloud.laz"
+    _small_las(src)
+    tiled, whole = tmp_path / "tiled.laz", tmp_path / "whole.npy"
+    common = ["--radius-frac", "0.05", "--quiet"]
+    assert main(["saliency", str(src), "-o", str(tiled), "--tiles", "3", "--scheduler", "sync", *common]) == 0
+    assert main(["saliency", str(src), "-o", str(whole), *common]) == 0
+    out = laspy.read(tiled)
+    assert len(out.points) == 6000
+    np.testing.assert_array_equal(out.intensity, np.arange(6000) % 65535)
+    np.testing.assert_array_equal(out.saliency, np.load(whole).astype(np.float32))
+
+
+def test_tiled_cli_rejects_lee(tmp_path):
+    src = tmp_path / "cloud.laz"
+    _small_las(src, 200)
+    proc = run("saliency", src, "-o", tmp_path / "o.laz", "--tiles", "2", "--method", "lee")
+    assert proc.returncode == 1 and "CCH saliency only" in proc.stderr
