@@ -795,7 +795,8 @@ def run_simplification_experiment(
 
     with _atomic_open(os.fspath(files["tables"])) as handle:
         handle.write(markdown.encode())
-    images = [os.fspath(p) for key, p in files.items() if str(p).endswith(".png")]
+    order = ("fig10", "fig10_closeups", "fig11", "zero_saliency", "cch_variants", "variants_metro")
+    images = [os.fspath(files[key]) for key in order if key in files]
     parameters = {
         "models": [name for name, _, _ in resolved], "targets": list(targets), "lam": QEM_LAMBDA,
         "alpha_percentile": QEM_ALPHA_PERCENTILE, "weight_modes": list(WEIGHT_MODES),
