@@ -33,7 +33,7 @@ from numba import njit, prange
 
 from cchsal._validate import as_points, as_values, bbox_diagonal, one_of, positive, positive_int
 from cchsal.defaults import CLIP_PERCENTILES, RADIUS_FRACTION
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, locality_order
+from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, forward_candidate_ranges, locality_order
 
 QUANTIZATIONS = ("uniform", "clipped")
 #: Centres per work item: small enough to balance two threads, large enough that the
@@ -123,6 +123,35 @@ def _check_percentiles(clip_percentiles):
     return p_lo, p_hi
 
 
+@njit(cache=True)
+def _count_into_row(row, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins):
+    # Branch-free: add the distance test's 0/1 to the neighbour's bin. With about a third
+    # of the candidates outside the ball the test mispredicts often; the extra adds of 0
+    # cost less (measured 1.3x over counting runs of equal bins behind the test as a
+    # branch, bunny samples, N = 100k).
+    for t in range(n_ranges):
+        for j in range(lo_buf[t], hi_buf[t]):
+            dx = xs[j] - px
+            dy = ys[j] - py
+            dz = zs[j] - pz
+            row[nbins[j]] += dx * dx + dy * dy + dz * dz <= r2
+
+
+@njit(cache=True)
+def _sum_ranges_both_ends(krow, side, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins):
+    # The pair's term goes to the centre (returned sum) and to the neighbour (side[j]).
+    s = 0
+    for t in range(n_ranges):
+        for j in range(lo_buf[t], hi_buf[t]):
+            dx = xs[j] - px
+            dy = ys[j] - py
+            dz = zs[j] - pz
+            v = krow[nbins[j]] if dx * dx + dy * dy + dz * dz <= r2 else 0
+            s += v
+            side[j] += v
+    return s
+
+
 @njit(parallel=True, cache=True)
 def _histogram_kernel(
     cx, cy, cz, cbins, radius, k,
@@ -146,26 +175,7 @@ def _histogram_kernel(
                 px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
                 origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
             )
-            # Neighbours along a slab tend to share a bin: counting runs in a register
-            # avoids a chain of read-modify-writes on one counter (measured 1.5x).
-            last = -1
-            run = 0
-            for t in range(n_ranges):
-                for j in range(lo_buf[t], hi_buf[t]):
-                    dx = xs[j] - px
-                    dy = ys[j] - py
-                    dz = zs[j] - pz
-                    if dx * dx + dy * dy + dz * dz <= r2:
-                        bj = nbins[j]
-                        if bj == last:
-                            run += 1
-                        else:
-                            if last >= 0:
-                                row[last] += run
-                            last = bj
-                            run = 1
-            if last >= 0:
-                row[last] += run
+            _count_into_row(row, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins)
     total = np.zeros((k, k), dtype=np.int64)
     for m in prange(k):
         for t in range(n_threads):
@@ -214,6 +224,145 @@ def _saliency_kernel(
             kept[i] = c
             hsum[i] = s
     return kept, hsum
+
+
+@njit(parallel=True, cache=True)
+def _self_histogram_kernel(
+    radius, xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
+    nbins, max_ranges, partial,
+):
+    # Self-join: every unordered pair {i, j}, i < j in sorted order, once, credited to
+    # U[b_i, b_j] only; the caller forms H = U + U^T + diag(bin counts).
+    n = xs.shape[0]
+    r2 = radius * radius
+    n_blocks = (n + _BLOCK - 1) // _BLOCK
+    for b in prange(n_blocks):
+        lo_buf = np.empty(max_ranges, dtype=np.int64)
+        hi_buf = np.empty(max_ranges, dtype=np.int64)
+        h = partial[numba.get_thread_id()]
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            px = xs[i]
+            py = ys[i]
+            pz = zs[i]
+            row = h[nbins[i]]
+            n_ranges = forward_candidate_ranges(
+                i, px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
+                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
+            )
+            _count_into_row(row, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins)
+    return 0
+
+
+@njit(parallel=True, cache=True)
+def _symmetric_sum(partial, diagonal):
+    # H = U + U^T + diag over the threads' upper-pair histograms U, in square tiles so
+    # that the transposed reads stay in cache (numpy's U + U.T took 4x longer)
+    n_threads, k = partial.shape[0], partial.shape[1]
+    tile = 64
+    n_tiles = (k + tile - 1) // tile
+    out = np.zeros((k, k), dtype=np.int64)
+    for a in prange(n_tiles):
+        m_stop = min(k, (a + 1) * tile)
+        for c0 in range(0, k, tile):
+            c_stop = min(k, c0 + tile)
+            for t in range(n_threads):
+                for m in range(a * tile, m_stop):
+                    for c in range(c0, c_stop):
+                        out[m, c] += partial[t, m, c] + partial[t, c, m]
+        for m in range(a * tile, m_stop):
+            out[m, m] += diagonal[m]
+    return out
+
+
+@njit(parallel=True, cache=True)
+def _self_saliency_kernel(
+    radius, xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
+    nbins, max_ranges, packed_counts, n_threads,
+):
+    # Self-join twin of _saliency_kernel: each unordered pair once. packed_counts holds
+    # K * 2**shift + (K > 0) for the kept counts K (see _packed_kept_counts), so one
+    # integer sum per point carries both hsum (high bits) and kept (low bits): one
+    # accumulator and one store per candidate instead of two (measured 1.5x). K is
+    # symmetric (H is), so the pair's term K[b_i, b_j] = K[b_j, b_i] goes to both ends:
+    # to i in a register, to j in a per-thread array (no race; integer sums, so the
+    # result does not depend on the threads).
+    n = xs.shape[0]
+    packed = np.zeros(n, dtype=np.int64)
+    side = np.zeros((n_threads, n), dtype=np.int64)
+    r2 = radius * radius
+    n_blocks = (n + _BLOCK - 1) // _BLOCK
+    for b in prange(n_blocks):
+        lo_buf = np.empty(max_ranges, dtype=np.int64)
+        hi_buf = np.empty(max_ranges, dtype=np.int64)
+        js = side[numba.get_thread_id()]
+        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
+            px = xs[i]
+            py = ys[i]
+            pz = zs[i]
+            krow = packed_counts[nbins[i]]
+            n_ranges = forward_candidate_ranges(
+                i, px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
+                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
+            )
+            packed[i] = krow[nbins[i]] + _sum_ranges_both_ends(
+                krow, js, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins
+            )
+    for i in prange(n):
+        for t in range(n_threads):
+            packed[i] += side[t, i]
+    return packed
+
+
+def _grid_args(grid):
+    return (grid.xs, grid.ys, grid.zs, grid.row_keys, grid.row_start, grid.dense_rows,
+            grid.origin_y, grid.origin_z, grid.cell, grid.ny, grid.nz)
+
+
+def _self_histogram(grid: RadiusGrid, sorted_bins, bins: int):
+    """H of eq. 1 for the grid's points against themselves (each unordered pair once)."""
+    n = grid.n_points
+    small = n * n < _INT32_PAIR_LIMIT
+    partial = np.zeros((numba.get_num_threads(), bins, bins), dtype=np.int32 if small else np.int64)
+    _self_histogram_kernel(grid.radius, *_grid_args(grid), sorted_bins, grid.max_ranges(), partial)
+    return _symmetric_sum(partial, np.bincount(sorted_bins, minlength=bins))
+
+
+def _packed_kept_counts(kept_counts, n):
+    """``K * 2**shift + (K > 0)`` and ``shift``, or None when a point's sum might overflow.
+
+    A point has at most ``n`` neighbours, so its kept count is < 2**shift and its hsum is
+    at most ``n * max(K)``; both fit in one int64 when ``n * max(K) * 2**shift < 2**62``.
+    """
+    shift = int(n).bit_length()
+    if float(n) * float(kept_counts.max(initial=0)) * 2.0**shift >= 2.0**62:
+        return None
+    return np.ascontiguousarray((kept_counts << shift) + (kept_counts > 0)), shift
+
+
+def _self_saliency(grid: RadiusGrid, sorted_bins, histogram):
+    """Eq. 5 for the grid's points against themselves, in the grid's sorted order."""
+    kept_counts, total, nnz = _kept_counts(histogram)
+    packed = _packed_kept_counts(kept_counts, grid.n_points)
+    if packed is None:
+        # sums too large to pack (a histogram with very few, very full bins): the
+        # general kernel keeps kept and hsum apart
+        kept, hsum = _saliency_kernel(
+            grid.xs, grid.ys, grid.zs, sorted_bins, grid.radius, kept_counts, *_grid_args(grid),
+            sorted_bins, grid.max_ranges(),
+        )
+        return _combine(kept, hsum, total, nnz)
+    packed_counts, shift = packed
+    sums = _self_saliency_kernel(
+        grid.radius, *_grid_args(grid), sorted_bins, grid.max_ranges(), packed_counts,
+        numba.get_num_threads(),
+    )
+    kept = sums & ((1 << shift) - 1)
+    hsum = sums >> shift
+    return _combine(kept, hsum, total, nnz)
+
+
+def _sorted_bins(grid: RadiusGrid, point_bins):
+    return np.ascontiguousarray(np.asarray(point_bins)[grid.order], dtype=np.int64)
 
 
 def _kept_counts(histogram):
@@ -418,7 +567,8 @@ def cch_histogram(
     """
     points, radius, bins, point_bins = _prepare(points, curvature, radius, bins, quantization, clip_percentiles)
     grid = build_grid(points, radius)
-    return partial_histogram(points, point_bins, grid, point_bins, bins), point_bins
+    # centres = neighbours: each unordered pair once (about 1.4x faster than partial_histogram)
+    return _self_histogram(grid, _sorted_bins(grid, point_bins), bins), point_bins
 
 
 def cch_saliency(
@@ -466,5 +616,9 @@ def cch_saliency(
     """
     points, radius, bins, point_bins = _prepare(points, curvature, radius, bins, quantization, clip_percentiles)
     grid = build_grid(points, radius)
-    histogram = partial_histogram(points, point_bins, grid, point_bins, bins)
-    return partial_saliency(points, point_bins, grid, point_bins, histogram)
+    # centres = neighbours: each unordered pair once in both passes (see _self_saliency)
+    sorted_bins = _sorted_bins(grid, point_bins)
+    histogram = _self_histogram(grid, sorted_bins, bins)
+    out = np.empty(points.shape[0], dtype=np.float64)
+    out[grid.order] = _self_saliency(grid, sorted_bins, histogram)
+    return out

@@ -336,3 +336,78 @@ def neighbor_counts(centres, radius, neighbors=None, *, grid: RadiusGrid | None 
     out = np.empty_like(counts)
     out[order] = counts
     return out
+
+
+@njit(cache=True)
+def forward_candidate_ranges(
+    position, px, py, pz, radius,
+    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
+    out_lo, out_hi,
+):
+    """Like :func:`candidate_ranges` for the grid's own point at sorted ``position``, but
+    only the neighbours *after* it in the sorted order (positions > ``position``).
+
+    A self-join visits every unordered pair once this way. Points are sorted by row key,
+    so rows with a smaller key than the point's own lie wholly before it and are skipped
+    without a lookup (about half of the rows), and the ranges are clipped at
+    ``position + 1``. Returns the number of ranges.
+    """
+    own_row = _upper_bound(row_start, 0, row_start.shape[0], position) - 1
+    own_key = row_keys[own_row]
+    own_iz = own_key // ny
+    own_iy = own_key - own_iz * ny
+    first = position + 1
+    r2 = radius * radius
+    reach = radius * (1.0 + _SLACK) + cell * _SLACK
+    iy0 = int(np.floor((py - reach - origin_y) / cell))
+    iy1 = int(np.floor((py + reach - origin_y) / cell))
+    iz0 = int(np.floor((pz - reach - origin_z) / cell))
+    iz1 = int(np.floor((pz + reach - origin_z) / cell))
+    if iy0 < 0:
+        iy0 = 0
+    if iz0 < own_iz:
+        iz0 = own_iz
+    if iy1 > ny - 1:
+        iy1 = ny - 1
+    if iz1 > nz - 1:
+        iz1 = nz - 1
+    count = 0
+    for iz in range(iz0, iz1 + 1):
+        z_lo = origin_z + iz * cell
+        dz = 0.0
+        if pz < z_lo:
+            dz = z_lo - pz
+        elif pz > z_lo + cell:
+            dz = pz - (z_lo + cell)
+        iy_first = iy0
+        if iz == own_iz and iy_first < own_iy:
+            iy_first = own_iy
+        for iy in range(iy_first, iy1 + 1):
+            y_lo = origin_y + iy * cell
+            dy = 0.0
+            if py < y_lo:
+                dy = y_lo - py
+            elif py > y_lo + cell:
+                dy = py - (y_lo + cell)
+            d2 = dy * dy + dz * dz
+            if d2 > r2 * (1.0 + 4.0 * _SLACK) + (cell * _SLACK) ** 2:
+                continue
+            row = own_row if iz * ny + iy == own_key else _find_row(iz * ny + iy, row_keys, dense_rows)
+            if row < 0:
+                continue
+            rest = r2 - d2
+            half = np.sqrt(rest) if rest > 0.0 else 0.0
+            half = half * (1.0 + _SLACK) + (radius + cell) * 1e-7
+            start = row_start[row]
+            stop = row_start[row + 1]
+            if start < first:
+                start = first
+            if start >= stop:
+                continue
+            lo = _lower_bound(xs, start, stop, px - half)
+            hi = _upper_bound(xs, lo, stop, px + half)
+            if hi > lo:
+                out_lo[count] = lo
+                out_hi[count] = hi
+                count += 1
+    return count
