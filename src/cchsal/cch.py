@@ -14,8 +14,11 @@ Exactly SPEC.md section 1:
 The paper computes eqs. 1 and 5 over all N**2 pairs. Here both are two passes over the
 neighbour pairs of :mod:`cchsal.neighbors`, never stored: O(neighbour pairs) time and
 O(N + T k**2) memory for T threads. Each thread fills a private histogram that is summed
-at the end; every S_i is summed by one thread in a fixed order, so H is identical and S
-is bit-identical whatever the number of threads.
+at the end, and S_i is formed from integer sums, so H is identical and S is
+bit-identical whatever the number of threads. When centres and neighbours are the same
+cloud (:func:`cch_histogram`, :func:`cch_saliency`) each unordered pair is visited once
+and credited to both ends; :func:`partial_histogram` / :func:`partial_saliency` (tiles
+against a halo) visit every ordered pair.
 
 References
 ----------
@@ -282,7 +285,7 @@ def _self_saliency_kernel(
     # Self-join twin of _saliency_kernel: each unordered pair once. packed_counts holds
     # K * 2**shift + (K > 0) for the kept counts K (see _packed_kept_counts), so one
     # integer sum per point carries both hsum (high bits) and kept (low bits): one
-    # accumulator and one store per candidate instead of two (measured 1.5x). K is
+    # accumulator and one store per candidate instead of two (measured 1.2x). K is
     # symmetric (H is), so the pair's term K[b_i, b_j] = K[b_j, b_i] goes to both ends:
     # to i in a register, to j in a per-thread array (no race; integer sums, so the
     # result does not depend on the threads).
@@ -567,7 +570,8 @@ def cch_histogram(
     """
     points, radius, bins, point_bins = _prepare(points, curvature, radius, bins, quantization, clip_percentiles)
     grid = build_grid(points, radius)
-    # centres = neighbours: each unordered pair once (about 1.4x faster than partial_histogram)
+    # centres = neighbours: each unordered pair once (N = 100k bunny samples, one thread:
+    # 0.16 s CPU against 0.33 s for partial_histogram)
     return _self_histogram(grid, _sorted_bins(grid, point_bins), bins), point_bins
 
 
@@ -616,7 +620,8 @@ def cch_saliency(
     """
     points, radius, bins, point_bins = _prepare(points, curvature, radius, bins, quantization, clip_percentiles)
     grid = build_grid(points, radius)
-    # centres = neighbours: each unordered pair once in both passes (see _self_saliency)
+    # centres = neighbours: each unordered pair once in both passes (N = 100k, one thread:
+    # 0.42 s CPU against 0.67 s for partial_histogram + partial_saliency)
     sorted_bins = _sorted_bins(grid, point_bins)
     histogram = _self_histogram(grid, sorted_bins, bins)
     out = np.empty(points.shape[0], dtype=np.float64)
