@@ -308,7 +308,10 @@ def test_cli_simplify_matches_the_library(tmp_path):
     cases = {
         "none": (["--weights", "none"], None),
         "file": (["--weights", str(tmp_path / "s.npy")], saliency_weights(values, mode="normalized")),
-        "paper": (["--weights", "cch", "--weight-mode", "paper"], saliency_weights(values)),
+        "paper": (["--weights", "cch", "--weight-mode", "paper", "--curvature", "auto", "--quantization", "uniform"],
+                  saliency_weights(values)),
+        "cch-default": (["--weights", "cch"], saliency_weights(
+            saliency(cow.points, cow.faces, curvature="angle_defect", quantization="clipped"), mode="normalized")),
         "lee": (["--weights", "lee", "--lam", "10", "--alpha-percentile", "50"],
                 saliency_weights(saliency(cow.points, cow.faces, method="lee"), lam=10, alpha_percentile=50,
                                  mode="normalized")),

@@ -474,7 +474,8 @@ def _read_mesh(path: str, ui: UI):
 
 def _add_simplify(sub) -> None:
     from cchsal.defaults import DEFAULT_QUANTIZATION, QEM_ALPHA_PERCENTILE, QEM_LAMBDA
-    from cchsal.experiments.simplification import DEFAULT_WEIGHT_MODE
+    from cchsal.defaults import QEM_WEIGHT_MODE as DEFAULT_WEIGHT_MODE
+    from cchsal.defaults import SIMPLIFY_CCH_CURVATURE, SIMPLIFY_CCH_QUANTIZATION
 
     p = sub.add_parser(
         "simplify",
@@ -517,11 +518,13 @@ def _add_simplify(sub) -> None:
     )  # fmt: skip
     p.add_argument(
         "--curvature", default=None, choices=("auto", "quadric", "angle_defect", "cotangent"),
-        help="curvature estimator of --weights cch|lee (default auto)",
+        help=f"curvature estimator of --weights cch (default {SIMPLIFY_CCH_CURVATURE}, the Metro winner) "
+        "or lee (default auto)",
     )  # fmt: skip
     p.add_argument(
         "--quantization", default=None, choices=("uniform", "clipped"),
-        help=f"CCH quantization of --weights cch (default {DEFAULT_QUANTIZATION})",
+        help=f"CCH quantization of --weights cch (default {SIMPLIFY_CCH_QUANTIZATION}, the Metro winner; "
+        f"'cchsal saliency' defaults to {DEFAULT_QUANTIZATION})",
     )  # fmt: skip
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
     p.set_defaults(run=_run_simplify)
@@ -556,7 +559,7 @@ def _saliency_file(path: str, n_points: int, input_path: str) -> np.ndarray:
 def _run_simplify(args, ui: UI) -> int:
     import warnings
 
-    from cchsal.defaults import DEFAULT_QUANTIZATION
+    from cchsal.defaults import SIMPLIFY_CCH_CURVATURE, SIMPLIFY_CCH_QUANTIZATION
     from cchsal.io import write
     from cchsal.simplify import saliency_weights, simplify
 
@@ -587,8 +590,8 @@ def _run_simplify(args, ui: UI) -> int:
     weights = None
     if kind in ("cch", "lee"):
         args.method, args.radius, args.radius_frac, args.bins = kind, None, None, None
-        args.curvature = args.curvature or "auto"
-        args.quantization = args.quantization or DEFAULT_QUANTIZATION
+        args.curvature = args.curvature or (SIMPLIFY_CCH_CURVATURE if kind == "cch" else "auto")
+        args.quantization = args.quantization or SIMPLIFY_CCH_QUANTIZATION
         result = _compute(surface, args, ui)
         values = result.saliency
         saliency_text = f"{kind} (curvature {result.curvature_method}" + (

@@ -15,3 +15,13 @@ REGISTRATION_ANGLE_DEG = 20.0
 #: CCH quantization used by the pipeline and the CLI. The paper's is "uniform";
 #: docs/curvature.md measures both with the default curvature estimator.
 DEFAULT_QUANTIZATION = "uniform"
+#: Saliency -> QEM weight in the CLI and the simplification experiment: eq. 7 on
+#: S / mean(S), floored at 1. Eq. 7 as written zeroes the quadric of every vertex with
+#: S = 0 and collapses half the bunny (docs/results-simplification.md).
+QEM_WEIGHT_MODE = "normalized"
+#: CCH settings behind `cchsal simplify --weights cch`: the combination with the lowest
+#: Metro error over cow, bunny and horse at 500/1000/2000 faces (5-13 % below the
+#: saliency default; docs/results-simplification.md). `cchsal saliency` keeps the
+#: quadric fit with uniform bins, which wins on ground truth (docs/curvature.md).
+SIMPLIFY_CCH_CURVATURE = "angle_defect"
+SIMPLIFY_CCH_QUANTIZATION = "clipped"

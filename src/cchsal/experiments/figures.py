@@ -621,7 +621,9 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
     ``FIG8_POINT_FRACTION`` most salient points
     (:func:`cchsal.register.sample_by_saliency` with ``mode="top"``), (d) the mesh
     simplified by CCH-weighted QEM (:func:`cchsal.simplify.simplify` with
-    :func:`cchsal.simplify.saliency_weights`, eq. 7) to 5 % of its faces — "95 %
+    :func:`cchsal.simplify.saliency_weights` in the package's ``QEM_WEIGHT_MODE``, eq. 7
+    on S / mean(S) floored at 1: eq. 7 as written collapses the zero-saliency half of the
+    bunny, docs/results-simplification.md) to 5 % of its faces — "95 %
     simplified" read as 95 % of the faces removed — drawn with its edges.
 
     Parameters
@@ -634,6 +636,7 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
     data_dir : str or os.PathLike, optional
     """
     from cchsal.register import sample_by_saliency
+    from cchsal.defaults import QEM_WEIGHT_MODE
     from cchsal.simplify import saliency_weights, simplify
 
     out = _out(out_dir)
@@ -649,7 +652,7 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
         with clock.step(f"simplify_{name}"), warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             simple_points, simple_faces = simplify(points, faces, target_faces=target,
-                                                   weights=saliency_weights(result.saliency))  # fmt: skip
+                                                   weights=saliency_weights(result.saliency, mode=QEM_WEIGHT_MODE))  # fmt: skip
         notes.extend(f"{name}: simplify warned: {w.message}" for w in caught)
         limits = color_limits(result.saliency, SALIENCY_CLIM)
         with clock.step("render"):
@@ -670,6 +673,7 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
     with clock.step("compose"):
         image_size = _compose(out / "fig8.png", panels, captions, columns=4, title=title, panel_size=_panel(quick))
     parameters = {"runs": runs, "point_fraction": FIG8_POINT_FRACTION, "removed_fraction": FIG8_REMOVED_FRACTION,
+                  "weight_mode": QEM_WEIGHT_MODE,
                   "sampling": "top", "clim": SALIENCY_CLIM}  # fmt: skip
     return _result("fig8", title, out / "fig8.png", image_size, parameters, clock, notes)
 

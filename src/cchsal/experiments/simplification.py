@@ -70,7 +70,7 @@ import numpy as np
 
 from cchsal import _optional
 from cchsal._validate import positive_int
-from cchsal.defaults import DEFAULT_QUANTIZATION, QEM_ALPHA_PERCENTILE, QEM_LAMBDA
+from cchsal.defaults import DEFAULT_QUANTIZATION, QEM_ALPHA_PERCENTILE, QEM_LAMBDA, QEM_WEIGHT_MODE
 from cchsal.errors import InputError
 
 __all__ = [
@@ -103,7 +103,7 @@ WEIGHT_MODES = ("paper", "normalized")
 #: The mode the Fig. 10/11 outputs call "Lee-QEM" and "CCH-QEM", and the CLI's default:
 #: eq. 7 as written collapses the zero-saliency half of the bunny and the horse (see the
 #: module notes and docs/results-simplification.md).
-DEFAULT_WEIGHT_MODE = "normalized"
+DEFAULT_WEIGHT_MODE = QEM_WEIGHT_MODE
 #: Other weight schemes measured at FIG10_TARGET in a full run, name -> description; the
 #: evidence for choosing "normalized" (floor 1) among them.
 CANDIDATE_SCHEMES = {
