@@ -126,32 +126,63 @@ def _check_percentiles(clip_percentiles):
     return p_lo, p_hi
 
 
+#: Candidates per chunk of the two-step inner loops below (fits L1 with room to spare).
+_CHUNK = 1024
+
+
 @njit(cache=True)
-def _count_into_row(row, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins):
-    # Branch-free: add the distance test's 0/1 to the neighbour's bin. With about a third
-    # of the candidates outside the ball the test mispredicts often; the extra adds of 0
-    # cost less (measured 1.3x over counting runs of equal bins behind the test as a
-    # branch, bunny samples, N = 100k).
+def _count_into_row(row, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins):
+    # Two steps per chunk of a range: the distance tests into a 0/1 buffer (a loop the
+    # compiler can vectorize), then add each 0/1 to the neighbour's bin. No branch on the
+    # test, which mispredicts often with a third of the candidates outside the ball.
+    # Measured on bunny samples, N = 100k, one thread: 0.19 s with the test as a branch
+    # and runs of equal bins counted in a register, 0.14 s branch-free in one loop,
+    # 0.12 s in two steps.
     for t in range(n_ranges):
-        for j in range(lo_buf[t], hi_buf[t]):
-            dx = xs[j] - px
-            dy = ys[j] - py
-            dz = zs[j] - pz
-            row[nbins[j]] += dx * dx + dy * dy + dz * dz <= r2
+        start = lo_buf[t]
+        stop = hi_buf[t]
+        while start < stop:
+            m = min(stop - start, _CHUNK)
+            x = xs[start:start + m]
+            y = ys[start:start + m]
+            z = zs[start:start + m]
+            for q in range(m):
+                dx = x[q] - px
+                dy = y[q] - py
+                dz = z[q] - pz
+                inside[q] = dx * dx + dy * dy + dz * dz <= r2
+            b = nbins[start:start + m]
+            for q in range(m):
+                row[b[q]] += inside[q]
+            start += m
 
 
 @njit(cache=True)
-def _sum_ranges_both_ends(krow, side, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins):
+def _sum_ranges_both_ends(krow, side, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins):
     # The pair's term goes to the centre (returned sum) and to the neighbour (side[j]).
+    # Two steps per chunk as in _count_into_row: N = 100k, one thread, 0.21 s with a
+    # select in one loop, 0.13 s in two steps.
     s = 0
     for t in range(n_ranges):
-        for j in range(lo_buf[t], hi_buf[t]):
-            dx = xs[j] - px
-            dy = ys[j] - py
-            dz = zs[j] - pz
-            v = krow[nbins[j]] if dx * dx + dy * dy + dz * dz <= r2 else 0
-            s += v
-            side[j] += v
+        start = lo_buf[t]
+        stop = hi_buf[t]
+        while start < stop:
+            m = min(stop - start, _CHUNK)
+            x = xs[start:start + m]
+            y = ys[start:start + m]
+            z = zs[start:start + m]
+            for q in range(m):
+                dx = x[q] - px
+                dy = y[q] - py
+                dz = z[q] - pz
+                inside[q] = dx * dx + dy * dy + dz * dz <= r2
+            b = nbins[start:start + m]
+            sd = side[start:start + m]
+            for q in range(m):
+                v = krow[b[q]] * inside[q]
+                s += v
+                sd[q] += v
+            start += m
     return s
 
 
@@ -168,6 +199,7 @@ def _histogram_kernel(
     for b in prange(n_blocks):
         lo_buf = np.empty(max_ranges, dtype=np.int64)
         hi_buf = np.empty(max_ranges, dtype=np.int64)
+        inside = np.empty(_CHUNK, dtype=np.int32)
         h = partial[numba.get_thread_id()]
         for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
             px = cx[i]
@@ -178,7 +210,7 @@ def _histogram_kernel(
                 px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
                 origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
             )
-            _count_into_row(row, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins)
+            _count_into_row(row, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins)
     total = np.zeros((k, k), dtype=np.int64)
     for m in prange(k):
         for t in range(n_threads):
@@ -242,6 +274,7 @@ def _self_histogram_kernel(
     for b in prange(n_blocks):
         lo_buf = np.empty(max_ranges, dtype=np.int64)
         hi_buf = np.empty(max_ranges, dtype=np.int64)
+        inside = np.empty(_CHUNK, dtype=np.int32)
         h = partial[numba.get_thread_id()]
         for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
             px = xs[i]
@@ -252,7 +285,7 @@ def _self_histogram_kernel(
                 i, px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
                 origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
             )
-            _count_into_row(row, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins)
+            _count_into_row(row, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins)
     return 0
 
 
@@ -297,6 +330,7 @@ def _self_saliency_kernel(
     for b in prange(n_blocks):
         lo_buf = np.empty(max_ranges, dtype=np.int64)
         hi_buf = np.empty(max_ranges, dtype=np.int64)
+        inside = np.empty(_CHUNK, dtype=np.int64)
         js = side[numba.get_thread_id()]
         for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
             px = xs[i]
@@ -308,7 +342,7 @@ def _self_saliency_kernel(
                 origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
             )
             packed[i] = krow[nbins[i]] + _sum_ranges_both_ends(
-                krow, js, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins
+                krow, js, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins
             )
     for i in prange(n):
         for t in range(n_threads):
