@@ -13,11 +13,12 @@ Pipelines, timed from arrays in memory to saliency, curvature included:
 Every input is measured in its own subprocess (memory isolated, peak RSS its own). There,
 both pipelines first run once on the cow, which loads or compiles the numba kernels
 (reported as "first call"); then CCH and Lee alternate, ``--repeats`` times each, and the
-median is reported. Neighbour pairs are counted afterwards, untimed: CCH visits the
-ordered pairs within r = 4 % of the diagonal twice (histogram, then saliency); Lee visits
-those within 4 sigma_s once per scale (both Gaussians) and those within sigma_s once per
-scale (local maxima; an upper bound, the walk stops early). A separate subprocess with an
-empty numba cache measures the cold compile.
+median is reported. Neighbour pairs are counted afterwards, untimed, as ordered pairs
+(self pairs included): P_cch within r = 4 % of the diagonal (cch_saliency's self-join
+visits each unordered pair once in each of its two passes, P_cch pair visits in all);
+P_lee = the pairs within 4 sigma_s summed over the scales (both Gaussians of a scale in one
+visit) plus those within sigma_s (local maxima; an upper bound, that walk stops early).
+A separate subprocess with an empty numba cache measures the cold compile.
 
     .venv/bin/python benchmarks/table1.py [--repeats 3] [--out docs/table1.md]
 
@@ -212,7 +213,8 @@ def pair_counts(points) -> dict:
     maxima = sum(int(counts[f"max{s}"]) for s in LEE_SCALES)
     return {
         "cch_pairs_r": int(counts["cch"]),
-        "cch_pairs_visited": 2 * int(counts["cch"]),
+        # two passes, each over every unordered pair once (cch.py's self-join kernels)
+        "cch_pairs_visited": int(counts["cch"]),
         "lee_pairs_gauss": gauss,
         "lee_pairs_maxima": maxima,
         "lee_pairs_visited": gauss + maxima,
@@ -291,6 +293,17 @@ def cold_compile() -> dict:
     return _first_calls()
 
 
+def _code_version() -> str:
+    def git(*argv):
+        done = subprocess.run(["git", *argv], cwd=ROOT, capture_output=True, text=True, check=False)
+        return done.stdout.rstrip("\n")
+
+    head = git("rev-parse", "--short", "HEAD")
+    dirty = git("status", "--porcelain", "--", "src/cchsal", "benchmarks/table1.py").splitlines()
+    changed = ", ".join(line[3:] for line in dirty)
+    return f"commit {head}" + (f", with uncommitted changes in {changed}" if changed else ", clean")
+
+
 def _subprocess(args: list[str], env=None) -> dict:
     done = subprocess.run(
         [sys.executable, __file__, *args], capture_output=True, text=True, env=env, check=False
@@ -316,6 +329,7 @@ def _fmt_pairs(p) -> str:
 def report(rows, extra, command, started, elapsed) -> str:
     lines = [BEGIN, ""]
     lines.append(f"Command: `{command}`  ")
+    lines.append(f"Code: {extra['code']}  ")
     lines.append(
         f"Run started {started}; {elapsed / 60:.1f} min in all. Machine: {os.cpu_count()} cores "
         f"(shared with other engineers' jobs). Median of {extra['repeats']} runs per cell, "
@@ -346,7 +360,7 @@ def report(rows, extra, command, started, elapsed) -> str:
     lines.append("Neighbour pairs visited (ordered, self pairs included) and time per pair of the saliency step:")
     lines.append("")
     lines.append(
-        "| input | CCH pairs at r = 4 % (x2 passes) | Lee pairs, Gaussians (sum over 5 scales at 4σ) "
+        "| input | CCH ordered pairs within r = 4 % | Lee pairs, Gaussians (sum over 5 scales at 4σ) "
         "| Lee pairs, local maxima (at σ, upper bound) | CCH saliency ns/pair (wall, CPU) "
         "| Lee saliency ns/pair (wall, CPU) | peak RSS MB |"
     )
@@ -487,6 +501,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory() as empty_cache:
         cold = _subprocess(["--cold"], env={**os.environ, "NUMBA_CACHE_DIR": empty_cache})
     extra = {
+        "code": _code_version(),
         "repeats": args.repeats,
         "first_calls": rows[0],
         "cold": cold,
