@@ -44,6 +44,8 @@ QUANTIZATIONS = ("uniform", "clipped")
 _BLOCK = 128
 #: Below this many (centre, neighbour) combinations the per-thread histograms are int32.
 _INT32_PAIR_LIMIT = 2**31
+#: Packed per-point sums (kept count low, hsum high) must stay below this bound in int64.
+_PACK_LIMIT = 2.0**62
 
 
 def bins_for(n: int) -> int:
@@ -316,7 +318,7 @@ def _self_saliency_kernel(
     nbins, max_ranges, packed_counts, n_threads,
 ):
     # Self-join twin of _saliency_kernel: each unordered pair once. packed_counts holds
-    # K * 2**shift + (K > 0) for the kept counts K (see _packed_kept_counts), so one
+    # K * 2**shift + (K > 0) for the kept counts K (see _self_saliency), so one
     # integer sum per point carries both hsum (high bits) and kept (low bits): one
     # accumulator and one store per candidate instead of two (measured 1.2x). K is
     # symmetric (H is), so the pair's term K[b_i, b_j] = K[b_j, b_i] goes to both ends:
@@ -364,38 +366,61 @@ def _self_histogram(grid: RadiusGrid, sorted_bins, bins: int):
     return _symmetric_sum(partial, np.bincount(sorted_bins, minlength=bins))
 
 
-def _packed_kept_counts(kept_counts, n):
-    """``K * 2**shift + (K > 0)`` and ``shift``, or None when a point's sum might overflow.
+@njit(parallel=True, cache=True)
+def _histogram_totals(histogram):
+    k = histogram.shape[0]
+    row_total = np.zeros(k, dtype=np.int64)
+    row_nnz = np.zeros(k, dtype=np.int64)
+    for m in prange(k):
+        for c in range(k):
+            v = histogram[m, c]
+            row_total[m] += v
+            row_nnz[m] += v != 0
+    return row_total.sum(), row_nnz.sum()
 
-    A point has at most ``n`` neighbours, so its kept count is < 2**shift and its hsum is
-    at most ``n * max(K)``; both fit in one int64 when ``n * max(K) * 2**shift < 2**62``.
-    """
-    shift = int(n).bit_length()
-    if float(n) * float(kept_counts.max(initial=0)) * 2.0**shift >= 2.0**62:
-        return None
-    return np.ascontiguousarray((kept_counts << shift) + (kept_counts > 0)), shift
+
+@njit(parallel=True, cache=True)
+def _pack_kept(histogram, limit, shift):
+    # eq. 3's kept counts K (0 < H <= limit), packed as K * 2**shift + 1, else 0
+    k = histogram.shape[0]
+    out = np.empty((k, k), dtype=np.int64)
+    for m in prange(k):
+        for c in range(k):
+            v = histogram[m, c]
+            out[m, c] = (v << shift) + 1 if 0 < v <= limit else 0
+    return out
 
 
 def _self_saliency(grid: RadiusGrid, sorted_bins, histogram):
-    """Eq. 5 for the grid's points against themselves, in the grid's sorted order."""
-    kept_counts, total, nnz = _kept_counts(histogram)
-    packed = _packed_kept_counts(kept_counts, grid.n_points)
-    if packed is None:
-        # sums too large to pack (a histogram with very few, very full bins): the
-        # general kernel keeps kept and hsum apart
+    """Eq. 5 for the grid's points against themselves, in the grid's sorted order.
+
+    The per-point sums are packed: the kept count (< 2**shift, as a point has at most n
+    neighbours) in the low bits, hsum (at most n times the largest kept count, which is
+    at most ``total // nnz``) above. When ``n * (total // nnz) * 2**shift`` could reach
+    2**62 (a histogram with very few, very full bins) the general kernel, which keeps
+    the two sums apart, runs instead. The k x k steps here are numba loops rather than
+    NumPy expressions: at small N (the bunny, k = 1478) their temporaries cost more than
+    the pair loops (0.08 s against 0.01 s).
+    """
+    n = grid.n_points
+    total, nnz = _histogram_totals(histogram)
+    limit = total // nnz  # P <= T  <=>  H <= floor(total / nnz) for integers
+    shift = int(n).bit_length()
+    if float(n) * float(limit) * 2.0**shift >= _PACK_LIMIT:
+        kept_counts, total, nnz = _kept_counts(histogram)
         kept, hsum = _saliency_kernel(
             grid.xs, grid.ys, grid.zs, sorted_bins, grid.radius, kept_counts, *_grid_args(grid),
             sorted_bins, grid.max_ranges(),
         )
         return _combine(kept, hsum, total, nnz)
-    packed_counts, shift = packed
+    packed_counts = _pack_kept(histogram, limit, shift)
     sums = _self_saliency_kernel(
         grid.radius, *_grid_args(grid), sorted_bins, grid.max_ranges(), packed_counts,
         numba.get_num_threads(),
     )
     kept = sums & ((1 << shift) - 1)
     hsum = sums >> shift
-    return _combine(kept, hsum, total, nnz)
+    return _combine(kept, hsum, int(total), int(nnz))
 
 
 def _sorted_bins(grid: RadiusGrid, point_bins):
