@@ -68,7 +68,9 @@ def test_default_output_in_current_folder(tmp_path):
     assert (tmp_path / "cow.saliency.ply").exists()
 
 
-@pytest.mark.parametrize("command", ["saliency", "info", "demo"])
+@pytest.mark.parametrize(
+    "command", ["saliency", "info", "demo", "render", "simplify", "metro", "sample", "reproduce", "experiment"]
+)
 def test_every_command_has_help_with_example(command):
     proc = run(command, "--help")
     assert proc.returncode == 0
@@ -192,3 +194,33 @@ def test_tiled_cli_rejects_lee(tmp_path):
     _small_las(src, 200)
     proc = run("saliency", src, "-o", tmp_path / "o.laz", "--tiles", "2", "--method", "lee")
     assert proc.returncode == 1 and "CCH saliency only" in proc.stderr
+
+
+def _png_size_and_spread(path):
+    from PIL import Image
+
+    image = np.asarray(Image.open(path).convert("RGB"))
+    return image.shape[1], image.shape[0], float(image.std())
+
+
+def test_render_png_and_html(tmp_path):
+    out = tmp_path / "cow.png"
+    assert main(["render", str(COW), "-o", str(out), "--size", "240x200", "--html", "--quiet"]) == 0
+    width, height, spread = _png_size_and_spread(out)
+    assert (width, height) == (240, 200) and spread > 10
+    page = (tmp_path / "cow.html").read_text()
+    assert "<canvas" in page and "http" not in page.split("<script")[1][:200]
+
+
+def test_render_scalar_file_and_errors(tmp_path):
+    values = tmp_path / "v.npy"
+    np.save(values, np.linspace(-1, 1, 2903))
+    out = tmp_path / "v.png"
+    assert main(["render", str(COW), "-o", str(out), "--scalar", str(values), "--size", "160x160", "--quiet"]) == 0
+    assert out.exists()
+    np.save(values, np.zeros(10))
+    proc = run("render", COW, "-o", tmp_path / "w.png", "--scalar", values)
+    assert proc.returncode == 1 and "holds 10 values but" in proc.stderr
+    proc = run("render", COW, "-o", tmp_path / "w.jpg")
+    assert proc.returncode == 1 and "render writes .png" in proc.stderr
+    assert not (tmp_path / "w.png").exists()

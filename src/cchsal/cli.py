@@ -530,29 +530,30 @@ def _add_simplify(sub) -> None:
     p.set_defaults(run=_run_simplify)
 
 
-def _saliency_file(path: str, n_points: int, input_path: str) -> np.ndarray:
-    """Per-vertex saliency from a .npy file, checked against the input mesh."""
+def _saliency_file(path: str, n_points: int, input_path: str, option: str = "--weights",
+                   non_negative: bool = True) -> np.ndarray:
+    """Per-vertex values from a .npy file, checked against the input (length, finiteness)."""
     try:
         values = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as exc:
-        raise InputError(f"--weights {path}: not a readable .npy array ({exc})") from exc
+        raise InputError(f"{option} {path}: not a readable .npy array ({exc})") from exc
     if values.ndim == 2 and values.shape[1] == 1:
         values = values[:, 0]
     if values.ndim != 1:
-        raise InputError(f"--weights {path}: expected one value per vertex, shape ({n_points},); got {values.shape}")
+        raise InputError(f"{option} {path}: expected one value per vertex, shape ({n_points},); got {values.shape}")
     if values.shape[0] != n_points:
         raise InputError(
-            f"--weights {path}: holds {values.shape[0]} values but {input_path} has {n_points} vertices"
+            f"{option} {path}: holds {values.shape[0]} values but {input_path} has {n_points} vertices"
         )
     if not np.issubdtype(values.dtype, np.number) or np.issubdtype(values.dtype, np.complexfloating):
-        raise InputError(f"--weights {path}: expected real numbers; got dtype {values.dtype}")
+        raise InputError(f"{option} {path}: expected real numbers; got dtype {values.dtype}")
     values = values.astype(np.float64)
     bad = int((~np.isfinite(values)).sum())
     if bad:
-        raise InputError(f"--weights {path}: {bad} NaN or infinite value(s)")
+        raise InputError(f"{option} {path}: {bad} NaN or infinite value(s)")
     negative = int((values < 0).sum())
-    if negative:
-        raise InputError(f"--weights {path}: saliency must be >= 0; got {negative} negative value(s)")
+    if non_negative and negative:
+        raise InputError(f"{option} {path}: saliency must be >= 0; got {negative} negative value(s)")
     return values
 
 
@@ -801,10 +802,119 @@ def _add_experiment(sub) -> None:
         "experiment",
         help="run one of the paper's experiments",
         description="Reproduce an experiment of the paper; each writes its tables and plots to --out.",
+        epilog=(
+            "examples:\n"
+            "  cchsal experiment registration --quick --out /tmp/registration\n"
+            "  cchsal experiment simplification --out report/simplification"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     experiments = p.add_subparsers(dest="experiment", metavar="EXPERIMENT", parser_class=_Parser, required=True)
     for add in _EXPERIMENTS:
         add(experiments)
+
+
+# --------------------------------------------------------------------------- render
+
+
+def _size_arg(text: str):
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT such as 800x800; got {text!r}") from exc
+    if not (16 <= width <= 8192 and 16 <= height <= 8192):
+        raise argparse.ArgumentTypeError(f"width and height must be 16..8192; got {text!r}")
+    return width, height
+
+
+def _add_render(sub) -> None:
+    p = sub.add_parser(
+        "render",
+        help="draw a mesh or point cloud coloured by saliency or curvature (PNG, or an offline HTML viewer)",
+        description=(
+            "Render off screen (VTK/EGL, no display needed): meshes smoothly shaded, point clouds as splats, "
+            "with a colour bar. --html also writes a self-contained WebGL viewer that opens offline."
+        ),
+        epilog=(
+            "examples:\n"
+            "  cchsal render bunny.obj -o bunny.png                       # CCH saliency, one view\n"
+            "  cchsal render bunny.obj -o bunny.png --views 4 --html      # 2x2 views + bunny.html\n"
+            "  cchsal render cow.obj -o cow-k.png --scalar curvature\n"
+            "  cchsal saliency scan.ply -o s.npy && cchsal render scan.ply --scalar s.npy -o scan.png\n"
+            "  cchsal render bunny.obj -o bunny.html                      # the viewer alone"
+        ),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("input")
+    p.add_argument("-o", "--output", required=True, help="FIG.png, or FIG.html for the viewer alone")
+    p.add_argument(
+        "--scalar", default="saliency", metavar="saliency|curvature|none|FILE.npy",
+        help="what colours the surface (default saliency: CCH with the package defaults)",
+    )
+    p.add_argument("--method", choices=("cch", "lee"), default="cch", help="saliency method for --scalar saliency")
+    p.add_argument("--views", type=int, choices=(1, 4), default=1, help="1 view, or 4 in a 2x2 mosaic")
+    p.add_argument("--size", type=_size_arg, default=(800, 800), metavar="WxH", help="image size (default 800x800)")
+    p.add_argument("--clim", choices=("minmax", "robust"), default="robust",
+                   help="colour range: min..max, or the 1st..99th percentile (default robust)")
+    p.add_argument("--cmap", default="jet", help="colormap name (default jet)")
+    p.add_argument("--up", choices=("x", "y", "z"), default="y", help="the model's up axis (default y)")
+    p.add_argument("--html", action="store_true", help="also write the offline HTML viewer beside the PNG")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(run=_run_render)
+
+
+def _run_render(args, ui: UI) -> int:
+    from cchsal.render import render, save_png, write_html
+
+    out = Path(args.output)
+    if out.suffix.lower() not in (".png", ".html"):
+        raise InputError(f"{args.output}: render writes .png (or .html for the viewer); got {out.suffix or '(none)'!r}")
+    if not out.parent.exists():
+        raise InputError(f"{args.output}: the folder {out.parent} does not exist")
+    surface = _read(args.input, ui)
+    scalar, title = None, ""
+    if args.scalar == "saliency":
+        from cchsal.pipeline import saliency
+
+        with ui.step(f"{args.method.upper()} saliency"):
+            try:
+                scalar = saliency(surface, method=args.method)
+            except (ValueError, TypeError) as exc:
+                raise InputError(f"{args.input}: {exc}") from exc
+        title = "saliency"
+    elif args.scalar == "curvature":
+        from cchsal.curvature import gaussian_curvature
+
+        with ui.step("Gaussian curvature"):
+            try:
+                scalar = gaussian_curvature(surface.points, surface.faces)
+            except (ValueError, TypeError) as exc:
+                raise InputError(f"{args.input}: {exc}") from exc
+        title = "Gaussian curvature"
+    elif args.scalar != "none":
+        if not Path(args.scalar).is_file():
+            raise InputError(f"--scalar {args.scalar}: no such file (expected saliency, curvature, none or a .npy file)")
+        scalar = _saliency_file(args.scalar, surface.n_points, args.input, "--scalar", non_negative=False)
+        title = Path(args.scalar).stem
+    clim = None if args.clim == "minmax" else "robust"
+    written = []
+    if out.suffix.lower() == ".png":
+        with ui.step(f"rendering {args.views} view(s)"):
+            try:
+                image = render(surface.points, surface.faces, scalar, views=args.views, cmap=args.cmap,
+                               clim=clim, size=args.size, up=args.up, bar_title=title or "value")  # fmt: skip
+            except ValueError as exc:
+                raise InputError(f"{args.input}: {exc}") from exc
+            save_png(out, image)
+        written.append(str(out))
+    if out.suffix.lower() == ".html" or args.html:
+        html_path = out if out.suffix.lower() == ".html" else out.with_suffix(".html")
+        write_html(html_path, surface.points, surface.faces, scalar, cmap=args.cmap, clim=clim,
+                   title=f"cchsal: {Path(args.input).name}", bar_title=title or "value", up=args.up)  # fmt: skip
+        written.append(str(html_path))
+    for path in written:
+        ui.say(f"written    {path}")
+    return EXIT_OK
 
 
 # --------------------------------------------------------------------------- reproduce
@@ -852,7 +962,7 @@ def _run_reproduce(args, ui: UI) -> int:
 
 #: Subcommand builders, in the order --help lists them. Other modules' commands are
 #: added by the functions below as they land.
-_COMMANDS = [_add_saliency, _add_info, _add_demo, _add_sample, _add_simplify, _add_metro, _add_experiment, _add_reproduce]
+_COMMANDS = [_add_saliency, _add_info, _add_demo, _add_sample, _add_simplify, _add_metro, _add_render, _add_experiment, _add_reproduce]
 
 
 def build_parser() -> argparse.ArgumentParser:
