@@ -103,16 +103,32 @@ def _simplification_step(out_dir: Path, quick: bool) -> dict:
     }
 
 
-def _table1_step(out_dir: Path, quick: bool) -> dict:
-    from cchsal.experiments import table1
+#: Inputs of the quick Table 1: three of the paper's sizes.
+TABLE1_QUICK = ("bunny-10k", "bunny-30k", "bunny-60k")
 
-    result = table1.run_table1(out_dir=out_dir / "table1", quick=quick)
+
+def _table1_step(out_dir: Path, quick: bool) -> dict:
+    """Table 1 through ``benchmarks/table1.py`` (each size timed in its own process)."""
+    import subprocess
+    import sys
+
+    script = Path(__file__).resolve().parents[3] / "benchmarks" / "table1.py"
+    if not script.exists():
+        raise FileNotFoundError(f"{script} is not there: Table 1 runs from a source checkout of cchsal")
+    out = out_dir / "table1" / "table1.md"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    command = [sys.executable, str(script), "--out", str(out)]
+    if quick:
+        command += ["--repeats", "1", "--only", *TABLE1_QUICK]
+    subprocess.run(command, check=True, capture_output=True, text=True)
+    text = out.read_text()
+    body = text.split("-->", 1)[1] if "-->" in text else text
+    body = body.split("<!--", 1)[0]
     return {
         "title": "Table 1: run time against triangle count, Lee vs CCH",
-        "images": list(result.get("images", [])),
-        "markdown": result.get("markdown", ""),
-        "parameters": result.get("parameters", {}),
-        "notes": list(result.get("notes", [])),
+        "markdown": body,
+        "parameters": {"inputs": list(TABLE1_QUICK) if quick else "all", "repeats": 1 if quick else 3},
+        "notes": [f"table written to {out}"],
     }
 
 
