@@ -161,6 +161,10 @@ def child(argv) -> None:
         print(json.dumps(run_tiled(folder, radius, curvature_mode, int(argv[4]), tiles)))
 
 
+def median_run(runs, key):
+    return sorted(runs, key=key)[len(runs) // 2]
+
+
 def spawn(*args) -> dict:
     out = subprocess.run([sys.executable, __file__, "--child", *map(str, args)], check=True, capture_output=True, text=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
@@ -174,6 +178,7 @@ def main() -> None:
     parser.add_argument("--curvature", choices=["given", "auto"], default="given")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--tiles", default="auto")
+    parser.add_argument("--repeats", type=int, default=1, help="alternating single/tiled runs per size (median kept)")
     parser.add_argument("--work", type=Path, default=None, help="folder for the clouds and tiles (default: a temp dir)")
     parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -197,42 +202,56 @@ def main() -> None:
         spawn("make", folder, n)
         radius = radius_for(folder, args.radius_fraction)
         print(f"\nN = {n:,}: cloud written in {time.perf_counter() - t0:.1f} s, r = {radius:.6g}", flush=True)
-        single = None
-        if n in args.single_sizes:
-            single = spawn("single", folder, radius, args.curvature)
-            print("single:", json.dumps(single), flush=True)
-        tiled = spawn("tiled", folder, radius, args.curvature, args.workers, args.tiles)
-        print("tiled:", json.dumps(tiled), flush=True)
-        if single is not None:
+        singles, tileds = [], []
+        for _ in range(args.repeats):  # alternated, so that both see the same load on average
+            if n in args.single_sizes:
+                singles.append(spawn("single", folder, radius, args.curvature))
+                print("single:", json.dumps(singles[-1]), flush=True)
+            tileds.append(spawn("tiled", folder, radius, args.curvature, args.workers, args.tiles))
+            print("tiled:", json.dumps(tileds[-1]), flush=True)
+        if singles:
             a = np.load(folder / "single_saliency.npy", mmap_mode="r")
             b = np.load(folder / "tiled_saliency.npy", mmap_mode="r")
             worst = max(
                 float(np.max(np.abs(a[s : s + 2_000_000] - b[s : s + 2_000_000]))) for s in range(0, n, 2_000_000)
             )
             print(f"max |S_tiled - S_single| = {worst:.3g} (max S {float(np.max(a)):.3g})", flush=True)
+        single = median_run(singles, lambda r: r["cch_s"]) if singles else None
+        tiled = median_run(tileds, lambda r: r["timings"]["histogram"] + r["timings"]["saliency"])
         rows.append((n, single, tiled))
         for name in ("points.npy", "curvature.npy", "single_saliency.npy", "tiled_saliency.npy", "single_curvature.npy"):
             (folder / name).unlink(missing_ok=True)
+    print(f"\nmedian of {args.repeats} run(s) each (by CCH wall time)")
     print(
         "\n| N | pairs | single CCH s (CPU s) | tiled CCH s | tiled / single | tiled total s (workers + driver CPU s) "
-        "| cluster start s | single peak RSS MB | driver peak RSS MB | worker peak RSS MB | ns per pair-visit x core |"
+        "| cluster start s | single peak RSS MB | driver peak RSS MB | worker peak RSS MB | ns CPU per pair-visit |"
     )
     print("|" + "---|" * 11)
     for n, single, tiled in rows:
         t = tiled["timings"]
         cch_tiled = t["histogram"] + t["saliency"]
-        per_pair = cch_tiled * min(cores, args.workers) / (2 * tiled["pairs"]) * 1e9
         workers = " / ".join(f"{v:.0f}" for v in tiled["worker_rss_mb"])
         cpu = f"{tiled['workers_cpu_s']:.0f} + {tiled['driver_cpu_s']:.0f}"
         if single:
             left = f"{single['cch_s']:.1f} ({single['cch_cpu_s']:.0f}) | {cch_tiled:.1f} | {cch_tiled / single['cch_s']:.2f}"
             rss = f"{single['rss_mb']:.0f}"
+            per_pair = f"{single['cch_cpu_s'] / (2 * tiled['pairs']) * 1e9:.2f} single"
         else:
             left, rss = f"- | {cch_tiled:.1f} | -", "-"
+            per_pair = "-"
+        if args.curvature == "given":
+            per_pair += f", {tiled['workers_cpu_s'] / (2 * tiled['pairs']) * 1e9:.2f} tiled"
         print(
             f"| {n:,} | {tiled['pairs']:.3g} | {left} | {tiled['wall_s']:.1f} ({cpu}) | {tiled['startup_s']:.1f} "
-            f"| {rss} | {tiled['driver_rss_mb']:.0f} | {workers} | {per_pair:.2f} |"
+            f"| {rss} | {tiled['driver_rss_mb']:.0f} | {workers} | {per_pair} |"
         )
+    if args.curvature == "auto":
+        print("\n| N | single curvature s (CPU s) | tiled curvature s | tiled / single | refits (global) |")
+        print("|" + "---|" * 5)
+        for n, single, tiled in rows:
+            c = tiled["timings"]["curvature"]
+            left = f"{single['curvature_s']:.1f} ({single['curvature_cpu_s']:.0f}) | {c:.1f} | {c / single['curvature_s']:.2f}" if single else f"- | {c:.1f} | -"
+            print(f"| {n:,} | {left} | {tiled['refits']} ({tiled['global_refits']}) |")
     print(f"\nload average at end {os.getloadavg()[0]:.1f}")
 
 

@@ -145,6 +145,55 @@ def test_quantize_with_bounds_matches_quantize():
     assert (quantize_with_bounds(g, 5, 1.0, 1.0) == 0).all()
 
 
+def brute_force_tile(core, core_bins, halo, halo_bins, radius, bins, histogram=None):
+    """Ordered pairs (core i, any j) within radius, and eq. 5 at the core points, over all pairs."""
+    from cchsal.cch import inverted_pmf
+
+    everything = np.concatenate([core, halo])
+    every_bin = np.concatenate([core_bins, halo_bins])
+    d2 = ((core[:, None, :] - everything[None, :, :]) ** 2).sum(-1)
+    i, j = np.nonzero(d2 <= radius * radius)
+    h = np.zeros((bins, bins), np.int64)
+    np.add.at(h, (core_bins[i], every_bin[j]), 1)
+    if histogram is None:
+        return h
+    pbar = inverted_pmf(histogram)
+    s = np.zeros(len(core))
+    np.add.at(s, i, pbar[core_bins[i], every_bin[j]])
+    return h, s
+
+
+@pytest.mark.parametrize("packed", [True, False])
+def test_tile_kernels_against_brute_force(packed, monkeypatch):
+    from cchsal import cch
+
+    if not packed:
+        monkeypatch.setattr(cch, "_PACK_LIMIT", 1.0)  # force the unpacked branch
+    rng = np.random.default_rng(13)
+    points = rng.random((900, 3)) * (2, 1, 0.3)
+    points[:20] = points[20:40]  # duplicates
+    bins = 9
+    point_bins = rng.integers(0, bins, len(points))
+    radius = 0.15
+    core_mask = points[:, 0] < 0.8
+    halo_mask = ~core_mask & (points[:, 0] < 0.8 + radius)
+    core, halo = points[core_mask], points[halo_mask]
+    core_bins, halo_bins = point_bins[core_mask], point_bins[halo_mask]
+    expected = brute_force_tile(core, core_bins, halo, halo_bins, radius, bins)
+    border = np.flatnonzero(core[:, 0] >= 0.8 - radius * 1.001)
+    for rows in (None, border):
+        h = tiling.tile_histogram(core, core_bins, halo, halo_bins, radius, bins, border=rows)
+        assert h.dtype == np.int64 and np.array_equal(h, expected)
+    # a global H of the whole cloud, then eq. 5 at the tile's core points
+    global_h = brute_force_tile(points, point_bins, np.zeros((0, 3)), np.zeros(0, int), radius, bins)
+    _, s_expected = brute_force_tile(core, core_bins, halo, halo_bins, radius, bins, global_h)
+    for rows in (None, border):
+        s = tiling.tile_saliency(core, core_bins, halo, halo_bins, radius, global_h, border=rows)
+        np.testing.assert_allclose(s, s_expected, rtol=1e-12, atol=1e-15)
+    assert np.array_equal(tiling.tile_histogram(core, core_bins, core[:0], halo_bins[:0], radius, bins),
+                          brute_force_tile(core, core_bins, core[:0], halo_bins[:0], radius, bins))
+
+
 def test_every_neighbour_of_a_core_point_is_in_its_tile():
     rng = np.random.default_rng(11)
     points = rng.random((3000, 3)) * (3, 2, 0.2)

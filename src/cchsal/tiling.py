@@ -82,6 +82,8 @@ __all__ = [
     "saliency_file",
     "exact_percentiles",
     "quantize_with_bounds",
+    "tile_histogram",
+    "tile_saliency",
     "TILE_TARGET_POINTS",
     "OUTPUT_SUFFIXES",
 ]
@@ -359,9 +361,10 @@ def _plan(tiles, n, n_workers, lo, hi, sample, halo, split):
     order = np.argsort(-extent, kind="stable")
     a0, a1 = int(order[0]), int(order[1])
     if tiles == "auto":
-        # two tiles per worker at least, so that a worker slowed down by other work on its
-        # host leaves the last tile to another one
-        wanted = max(math.ceil(n / TILE_TARGET_POINTS), 2 * n_workers if n_workers > 1 else 1)
+        # One tile per worker at least, and no more than memory asks for: each cut costs
+        # the pairs across it twice (once from each side, outside the self-join), about
+        # 15 % of the pair work per cut through a 1M bunny at r = 4 %.
+        wanted = max(math.ceil(n / TILE_TARGET_POINTS), n_workers)
         wanted = math.ceil(wanted / n_workers) * n_workers
         ratio = max(extent[a0], 1e-300) / max(extent[a1], 1e-300)
         nx = int(min(wanted, max(1, round(math.sqrt(wanted * ratio)))))
@@ -686,9 +689,12 @@ class _TileTask:
         core_index = _read_raw(paths["core_idx"], np.int64)
         if not with_halo:
             return core, core_index
-        halo = _read_raw(paths["halo_xyz"], np.float64, 3)
-        halo_index = _read_raw(paths["halo_idx"], np.int64)
+        halo, halo_index = self.load_halo()
         return np.concatenate([core, halo]), np.concatenate([core_index, halo_index])
+
+    def load_halo(self):
+        paths = _tile_paths(self.work, self.tile)
+        return _read_raw(paths["halo_xyz"], np.float64, 3), _read_raw(paths["halo_idx"], np.int64)
 
     def point_bins(self, index):
         curvature = np.load(self.curvature_path, mmap_mode="r")
@@ -710,25 +716,140 @@ def _set_threads(threads):
     numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
 
 
+# The tile kernels. A tile's ordered pairs with a core centre are the pairs within the core
+# (a self-join: each unordered pair visited once and credited to both ends, as
+# cch_saliency does for the whole cloud) plus the pairs from core points near the border
+# to halo points (the general kernels, halo points as neighbours only). Halo-halo pairs
+# are never visited. Measured at 1M bunny points, r = 4 %, one thread: 33 CPU s through
+# partial_histogram + partial_saliency on the whole tile (every ordered pair visited from
+# its centre), 11 s for cch_saliency's self-join.
+
+
+def _border(core, rectangle, axes, radius):
+    """Core points within ``radius`` of the tile's edge: the only ones with halo neighbours."""
+    inner = -_gap_to_outside(core, rectangle, axes, -radius * (1.0 + _MARGIN))
+    return np.flatnonzero(inner >= 0.0)
+
+
+def tile_histogram(core, core_bins, halo, halo_bins, radius, bins: int, *, border=None) -> np.ndarray:
+    """Eq. 1 over the centres ``core`` against ``core`` and ``halo``.
+
+    Parameters
+    ----------
+    core : (c, 3) float
+        The tile's own points.
+    core_bins : (c,) int
+        Their bins, in ``[0, bins)``.
+    halo : (h, 3) float
+        Every other point within ``radius`` of a core point (more do no harm).
+    halo_bins : (h,) int
+    radius : float
+    bins : int
+    border : (b,) int, optional
+        Rows of ``core`` that may have halo neighbours (default: all).
+
+    Returns
+    -------
+    H : (bins, bins) int64
+        ``H[m, c]`` = ordered pairs ``(i, j)`` with ``i`` a core point of bin m and ``j``
+        a core or halo point of bin c within ``radius`` (``j = i`` included). Summed over
+        tiles whose cores partition a cloud, it is the H of eq. 1.
+    """
+    from cchsal import cch
+
+    core_bins = np.asarray(core_bins, dtype=np.int64)
+    grid = build_grid(core, radius)
+    histogram = cch._self_histogram(grid, np.ascontiguousarray(core_bins[grid.order]), bins)
+    if len(halo):
+        rows = np.arange(len(core)) if border is None else border
+        if len(rows):
+            histogram += partial_histogram(core[rows], core_bins[rows], build_grid(halo, radius), halo_bins, bins)
+    return histogram
+
+
+def tile_saliency(core, core_bins, halo, halo_bins, radius, histogram, *, border=None, totals=None) -> np.ndarray:
+    """Eq. 5 for the points ``core`` against ``core`` and ``halo``, from the global H.
+
+    Parameters
+    ----------
+    core, core_bins, halo, halo_bins, radius, border
+        As in :func:`tile_histogram`.
+    histogram : (k, k) int64
+        The global H (the sum of all tiles' :func:`tile_histogram`).
+    totals : (int, int), optional
+        ``(H.sum(), count_nonzero(H))``, so that each tile need not recompute them.
+
+    Returns
+    -------
+    saliency : (c,) float64
+        Bit-identical to :func:`cchsal.cch.cch_saliency` at these points: the kept counts
+        and H sums of eq. 5 are integers, added up exactly, and rounded once.
+    """
+    from cchsal import cch
+
+    core_bins = np.asarray(core_bins, dtype=np.int64)
+    n = len(core)
+    total, nnz = cch._histogram_totals(histogram) if totals is None else totals
+    total, nnz = int(total), int(nnz)
+    limit = total // nnz  # P <= T  <=>  H <= floor(total / nnz) for integers
+    grid = build_grid(core, radius)
+    sorted_bins = np.ascontiguousarray(core_bins[grid.order])
+    shift = int(n).bit_length()
+    kept = np.empty(n, dtype=np.int64)
+    hsum = np.empty(n, dtype=np.int64)
+    # The self-join packs (kept count, H sum) into one int64 per point; the halo adds at
+    # most len(halo) neighbours per point, hence the bound on n + len(halo).
+    if float(n + len(halo)) * float(limit) * 2.0**shift < cch._PACK_LIMIT:
+        packed = cch._self_saliency_kernel(
+            grid.radius, *cch._grid_args(grid), sorted_bins, grid.max_ranges(),
+            cch._pack_kept(histogram, limit, shift), numba.get_num_threads(),
+        )
+        kept[grid.order] = packed & ((1 << shift) - 1)
+        hsum[grid.order] = packed >> shift
+        kept_counts = None
+    else:  # very few, very full bins: the general kernel keeps the two sums apart
+        kept_counts, _, _ = cch._kept_counts(histogram)
+        k_sorted, h_sorted = cch._saliency_kernel(
+            grid.xs, grid.ys, grid.zs, sorted_bins, grid.radius, kept_counts, *cch._grid_args(grid),
+            sorted_bins, grid.max_ranges(),
+        )
+        kept[grid.order], hsum[grid.order] = k_sorted, h_sorted
+    rows = np.arange(n) if border is None else border
+    if len(halo) and len(rows):
+        if kept_counts is None:
+            kept_counts, _, _ = cch._kept_counts(histogram)
+        halo_grid = build_grid(halo, radius)
+        halo_sorted = np.ascontiguousarray(np.asarray(halo_bins, dtype=np.int64)[halo_grid.order])
+        cx, cy, cz = cch._split(core[rows])
+        k_halo, h_halo = cch._saliency_kernel(
+            cx, cy, cz, np.ascontiguousarray(core_bins[rows]), radius, kept_counts, *halo_grid.arrays(),
+            halo_sorted, halo_grid.max_ranges(),
+        )
+        kept[rows] += k_halo
+        hsum[rows] += h_halo
+    return cch._combine(kept, hsum, total, nnz)
+
+
+def _tile_inputs(task):
+    core, core_index = task.load(with_halo=False)
+    halo, halo_index = task.load_halo()
+    bins = task.point_bins(np.concatenate([core_index, halo_index]))
+    border = _border(core, task.rectangle, task.axes, task.radius)
+    return core, bins[: len(core)], halo, bins[len(core) :], border
+
+
 def _histogram_task(task: _TileTask):
     _set_threads(task.threads)
-    points, index = task.load()
-    bins = task.point_bins(index)
-    grid = build_grid(points, task.radius)
-    n = task.n_core
-    return partial_histogram(points[:n], bins[:n], grid, bins, task.bins)
+    core, core_bins, halo, halo_bins, border = _tile_inputs(task)
+    return tile_histogram(core, core_bins, halo, halo_bins, task.radius, task.bins, border=border)
 
 
-def _saliency_task(task: _TileTask, histogram):
+def _saliency_task(task: _TileTask, histogram, totals=None):
     _set_threads(task.threads)
-    points, index = task.load()
-    bins = task.point_bins(index)
-    grid = build_grid(points, task.radius)
-    n = task.n_core
-    saliency = partial_saliency(points[:n], bins[:n], grid, bins, histogram)
-    path = _tile_paths(task.work, task.tile)["saliency"]
-    saliency.tofile(path)
-    return n
+    core, core_bins, halo, halo_bins, border = _tile_inputs(task)
+    saliency = tile_saliency(core, core_bins, halo, halo_bins, task.radius, histogram, border=border, totals=totals)
+    saliency.tofile(_tile_paths(task.work, task.tile)["saliency"])
+    return task.n_core
 
 
 def _sum_arrays(*arrays):
@@ -1195,8 +1316,7 @@ def tiled_cch(
     clip_percentiles : (2,) float
     tiles : "auto" or int
         Number of tiles. ``"auto"``: at most about :data:`TILE_TARGET_POINTS` core points
-        per tile, at least two tiles per worker (one tile without workers), and a
-        multiple of the number of workers.
+        per tile, at least one tile per worker, and a multiple of the number of workers.
     split : {"balanced", "grid"}
         ``"balanced"``: slabs and tiles at quantiles of a sample (equal point counts);
         ``"grid"``: equal extents over the bounding box. Both along the two longest axes.
@@ -1373,7 +1493,8 @@ def tiled_cch(
 
         t0 = time.perf_counter()
         shared = executor.broadcast(histogram)
-        executor.map(_saliency_task, tasks, histogram=shared)
+        totals = (int(histogram.sum()), int(np.count_nonzero(histogram)))
+        executor.map(_saliency_task, tasks, histogram=shared, totals=totals)
         timings["saliency"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
