@@ -116,9 +116,16 @@ def main() -> None:
     if args.child:
         child(args.child[0], int(args.child[1]), int(args.child[2]))
         return
+    import os
+
     import numba
 
-    print(f"numba threads: {numba.get_num_threads()}, r = 4 % of bbox diagonal, median of {args.repeats}")
+    commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    print(
+        f"commit {commit.stdout.strip() or '?'}, numba threads: {numba.get_num_threads()}, "
+        f"r = 4 % of bbox diagonal, median of {args.repeats}, "
+        f"load average at start {' '.join(f'{v:.2f}' for v in os.getloadavg())}"
+    )
     header = (
         f"| N | pairs | cchsal s | pairs/s | peak RSS MB | JIT/cache load s "
         f"| scipy baseline s | baseline RSS MB | cchsal / baseline |"
@@ -138,6 +145,7 @@ def main() -> None:
             f"| {ours['rss']:.0f} | {ours['compile']:.2f} | {base_s} | {base_rss} | {ratio} |",
             flush=True,
         )
+    print(f"load average at end {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
 
 
 if __name__ == "__main__":
