@@ -238,3 +238,14 @@ def test_int64_partial_histograms_agree(monkeypatch):
     monkeypatch.setattr(cch, "_INT32_PAIR_LIMIT", 0)
     h64, _ = cch_histogram(pts, curv, radius=0.2)
     assert h64.dtype == np.int64 and np.array_equal(h32, h64)
+
+
+def test_unpacked_saliency_fallback_matches_brute_force(monkeypatch):
+    from cchsal import cch
+
+    rng = np.random.default_rng(9)
+    pts = rng.random((900, 3))
+    curv = rng.normal(size=900)
+    _, _, s_ref = brute_force(pts, curv, 0.15, 31)
+    monkeypatch.setattr(cch, "_PACK_LIMIT", 0.0)
+    np.testing.assert_allclose(cch_saliency(pts, curv, radius=0.15, bins=31), s_ref, rtol=1e-9)
