@@ -125,6 +125,23 @@ def test_exact_percentiles_bit_identical_to_numpy(kind, monkeypatch):
     assert exact_percentiles(values, percentiles, chunk_size=1_234) == expected  # streaming rounds
 
 
+def test_selection_passes_are_few(monkeypatch):
+    monkeypatch.setattr(tiling, "_SELECT_COLLECT", 0)  # never collect: refine to single keys
+    values = np.random.default_rng(4).standard_cauchy(5_000) * 1e-300  # subnormals to huge
+    passes = []
+
+    def run(fn, items, **kwargs):
+        passes.append(fn.__name__)
+        return [fn(item, **kwargs) for item in items]
+
+    got = tiling._percentiles_by_selection(
+        tiling._Values(array=values), len(values), np.array([1.0, 50.0, 99.0]), values.min(), values.max(),
+        tiling._ranges(len(values), 999), run,
+    )
+    assert got == [float(v) for v in np.percentile(values, [1.0, 50.0, 99.0])]
+    assert passes.count("_select_count") <= 4  # 16 bits of the 64-bit keys per pass
+
+
 def test_linear_interpolation_matches_numpy_for_many_sizes():
     rng = np.random.default_rng(5)
     for n in [1, 2, 3, 10, 101, 1000, 4097]:

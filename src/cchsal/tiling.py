@@ -31,8 +31,10 @@ Data flow (the driver streams, the tasks hold one tile):
    (isolated outliers) in the whole cloud by two more streaming passes. (When the spacing is 0 the
    default is a k-nearest fit; then the band is widened until every core point has k
    points within its width, and the rest is refitted the same way.)
-4. **Quantize** with the global range; **histogram** pass (partial H per tile, summed in a
-   tree on the cluster); **saliency** pass (eq. 5 per tile against the global H).
+4. **Quantize** with the global range; **histogram** pass (partial H per tile: a self-join
+   within the core, each unordered pair once, plus the pairs from core points near the
+   tile's edge to the halo; summed in a tree on the cluster); **saliency** pass (eq. 5
+   per core point against the global H, in integers, rounded once).
 5. **Assemble** S in input order (an array, a memory map, or straight into the output file:
    LAS/LAZ with a float32 ``saliency`` extra dimension and every original dimension kept).
 
@@ -237,20 +239,24 @@ class _Source:
         if self.kind == "las":
             laspy = self._laspy()
             start = 0
-            with laspy.open(self.path) as reader:
-                for record in reader.chunk_iterator(chunk_size):
-                    block = np.column_stack(
-                        [np.asarray(record.x), np.asarray(record.y), np.asarray(record.z)]
-                    ).astype(np.float64, copy=False)
-                    yield start, block
-                    start += len(block)
+            try:
+                with laspy.open(self.path) as reader:
+                    for record in reader.chunk_iterator(chunk_size):
+                        block = np.column_stack(
+                            [np.asarray(record.x), np.asarray(record.y), np.asarray(record.z)]
+                        ).astype(np.float64, copy=False)
+                        yield start, block
+                        start += len(block)
+            except laspy.errors.LaspyException as exc:
+                if "LazBackend" in str(exc):
+                    raise InputError(
+                        f"{self.path}: reading LAZ needs a LAZ backend; install it with: pip install 'cchsal[las]'"
+                    ) from exc
+                raise InputError(f"{self.path}: not a readable LAS/LAZ file ({exc})") from exc
             return
         for start in range(0, self.n, chunk_size):
             block = np.asarray(self._array[start : start + chunk_size], dtype=np.float64)
             yield start, np.ascontiguousarray(block)
-
-    def describe(self) -> str:
-        return self.path if self.path is not None else "points"
 
 
 def _bad_points_error(bad, source):
