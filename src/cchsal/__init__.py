@@ -27,11 +27,13 @@ from cchsal.pipeline import saliency, saliency_details
 from cchsal.register import registration_errors, rotation_about_axis, sample_by_saliency
 from cchsal.render import save_png, write_html
 from cchsal.simplify import saliency_weights
+from cchsal.tiling import TiledResult, saliency_file, tiled_cch, tiled_cch_saliency
 
 __all__ = [
     "__version__",
     "InputError",
     "Surface",
+    "TiledResult",
     "bins_for",
     "cch_histogram",
     "cch_saliency",
@@ -47,9 +49,12 @@ __all__ = [
     "rotation_about_axis",
     "saliency",
     "saliency_details",
+    "saliency_file",
     "saliency_weights",
     "sample_by_saliency",
     "save_png",
+    "tiled_cch",
+    "tiled_cch_saliency",
     "write",
     "write_las",
     "write_ply",
