@@ -188,7 +188,7 @@ def _sum_ranges_both_ends(krow, side, inside, lo_buf, hi_buf, n_ranges, xs, ys, 
     return s
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _histogram_kernel(
     cx, cy, cz, cbins, radius, k,
     xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
@@ -221,7 +221,7 @@ def _histogram_kernel(
     return total
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _saliency_kernel(
     cx, cy, cz, cbins, radius, kept_counts,
     xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
@@ -263,7 +263,7 @@ def _saliency_kernel(
     return kept, hsum
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _self_histogram_kernel(
     radius, xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
     nbins, max_ranges, partial,
@@ -291,7 +291,7 @@ def _self_histogram_kernel(
     return 0
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _symmetric_sum(partial, diagonal):
     # H = U + U^T + diag over the threads' upper-pair histograms U, in square tiles so
     # that the transposed reads stay in cache (numpy's U + U.T took 4x longer)
@@ -312,7 +312,7 @@ def _symmetric_sum(partial, diagonal):
     return out
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _self_saliency_kernel(
     radius, xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
     nbins, max_ranges, packed_counts, n_threads,
@@ -366,7 +366,7 @@ def _self_histogram(grid: RadiusGrid, sorted_bins, bins: int):
     return _symmetric_sum(partial, np.bincount(sorted_bins, minlength=bins))
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _histogram_totals(histogram):
     k = histogram.shape[0]
     row_total = np.zeros(k, dtype=np.int64)
@@ -379,7 +379,7 @@ def _histogram_totals(histogram):
     return row_total.sum(), row_nnz.sum()
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _pack_kept(histogram, limit, shift):
     # eq. 3's kept counts K (0 < H <= limit), packed as K * 2**shift + 1, else 0
     k = histogram.shape[0]

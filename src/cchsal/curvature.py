@@ -447,7 +447,7 @@ def _finish(ata, atz, scale, out):
     out[3] = mean - root
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _quadric_ball(
     cx, cy, cz, orient, radii, min_points, max_fit,
     xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,

@@ -122,7 +122,7 @@ def _weighted_sums(d2s, offsets, m, neg_inv8, inner2):
     return num_in, den_in, num_out, den_out
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _gaussian_difference_kernel(
     sigmas, curvature, radius,
     xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
@@ -198,7 +198,7 @@ def _gaussian_difference_kernel(
     return out
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _local_maxima_kernel(
     sigmas, values, tolerance, radius,
     xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,

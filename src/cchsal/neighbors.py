@@ -270,7 +270,7 @@ def candidate_ranges(
     return count
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, nogil=True)
 def _neighbor_counts_kernel(
     cx, cy, cz, radius,
     xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
