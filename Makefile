@@ -5,6 +5,8 @@ BIN     := $(VENV)/bin
 STAMP   := $(VENV)/.installed
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.venv/numba-cache
 export VTK_DEFAULT_OPENGL_WINDOW ?= vtkEGLRenderWindow
+# pymeshlab bundles an old libtbb that numba rejects with a warning; prefer OpenMP
+export NUMBA_THREADING_LAYER_PRIORITY ?= omp workqueue tbb
 
 .PHONY: demo test reproduce bench venv clean
 

@@ -77,6 +77,7 @@ __all__ = [
     "write_scalar",
     "write_las",
     "read_points_mmap",
+    "atomic_open",
     "jet",
     "READ_SUFFIXES",
     "WRITE_SUFFIXES",
@@ -1029,7 +1030,7 @@ def mesh_problems(points, faces) -> dict:
 
 
 @contextlib.contextmanager
-def _atomic_open(path: str):
+def atomic_open(path: str):
     """Yield a binary handle on a temporary file that replaces ``path`` once complete.
 
     The temporary file lives in the target's directory (``os.replace`` is atomic only
@@ -1227,7 +1228,7 @@ def write_ply(path, points, faces=None, *, quality=None, cmap="jet", attributes=
     columns = _ply_vertex_columns(points, quality, colors, attributes)
     file_format = "binary_little_endian" if binary else "ascii"
     header = _ply_header_bytes(file_format, len(points), columns, None if faces is None else len(faces))
-    with _atomic_open(path) as handle:
+    with atomic_open(path) as handle:
         handle.write(header)
         _ply_body(handle, columns, faces, binary)
 
@@ -1262,7 +1263,7 @@ def write_scalar(path, values, *, name: str = "saliency") -> None:
         raise _error(path, f"unsupported extension {suffix or '(none)'!r} for per-point values; use .npy or .csv")
     if suffix == ".csv" and not re.fullmatch(r"[^,\r\n]+", name):
         raise ValueError(f"name must be a CSV header without commas or newlines; got {name!r}")
-    with _atomic_open(path) as handle:
+    with atomic_open(path) as handle:
         if suffix == ".npy":
             np.save(handle, values)
         else:
@@ -1326,7 +1327,7 @@ def write_las(path, points, *, extra=None, template=None) -> None:
         if name not in existing:
             las.add_extra_dim(laspy.ExtraBytesParams(name=name, type=np.float32))
         las[name] = values.astype(np.float32)
-    with _atomic_open(path) as handle:
+    with atomic_open(path) as handle:
         try:
             las.write(handle, do_compress=suffix == ".laz")
         except laspy.errors.LaspyException as exc:
@@ -1406,7 +1407,7 @@ def write(
         write_las(path, points, extra=None if quality is None else {name: quality}, template=template)
     else:
         table = points if quality is None else np.column_stack([points, quality])
-        with _atomic_open(path) as handle:
+        with atomic_open(path) as handle:
             if suffix == ".npy":
                 np.save(handle, table)
             elif suffix == ".csv":

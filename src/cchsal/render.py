@@ -684,7 +684,7 @@ def save_png(path, image) -> None:
     cchsal.errors.InputError
         When the directory does not exist or is not writable, or ``path`` is a directory.
     """
-    from cchsal.io import _atomic_open
+    from cchsal.io import atomic_open
 
     array = np.asarray(image)
     if array.dtype != np.uint8:
@@ -694,7 +694,7 @@ def save_png(path, image) -> None:
     if array.ndim != 3 or array.shape[2] not in (3, 4) or array.shape[0] == 0 or array.shape[1] == 0:
         raise ValueError(f"image must have shape (h, w, 3) or (h, w, 4) with h, w >= 1; got {array.shape}")
     data = _png_bytes(np.ascontiguousarray(array))
-    with _atomic_open(os.fspath(path)) as handle:
+    with atomic_open(os.fspath(path)) as handle:
         handle.write(data)
 
 
@@ -793,9 +793,9 @@ def write_html(
     page = _HTML_TEMPLATE.replace("__TITLE__", html.escape(str(title))).replace(
         "__DATA__", json.dumps(data).replace("</", "<\\/")
     )
-    from cchsal.io import _atomic_open
+    from cchsal.io import atomic_open
 
-    with _atomic_open(os.fspath(path)) as handle:
+    with atomic_open(os.fspath(path)) as handle:
         handle.write(page.encode("utf-8"))
 
 

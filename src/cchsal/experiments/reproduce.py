@@ -212,7 +212,7 @@ def _machine() -> str:
 
 
 def _write_reports(out_dir: Path, results, quick: bool, total: float) -> None:
-    from cchsal.io import _atomic_open  # one atomic-write helper for the whole package
+    from cchsal.io import atomic_open
 
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
     mode = "quick" if quick else "full"
@@ -237,7 +237,7 @@ def _write_reports(out_dir: Path, results, quick: bool, total: float) -> None:
         md += [f"- {n}" for n in r.notes]
         if r.notes:
             md.append("")
-    with _atomic_open(os.fspath(out_dir / "index.md")) as handle:
+    with atomic_open(os.fspath(out_dir / "index.md")) as handle:
         handle.write("\n".join(md).encode())
 
     body = [
@@ -266,7 +266,7 @@ def _write_reports(out_dir: Path, results, quick: bool, total: float) -> None:
         if r.notes:
             body.append("<ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in r.notes) + "</ul>")
     body.append("</body></html>")
-    with _atomic_open(os.fspath(out_dir / "index.html")) as handle:
+    with atomic_open(os.fspath(out_dir / "index.html")) as handle:
         handle.write("\n".join(body).encode())
 
 

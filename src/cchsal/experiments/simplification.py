@@ -212,14 +212,14 @@ def _flat(points, faces):
 
 
 def _write_csv(path: Path, rows: list, columns) -> None:
-    from cchsal.io import _atomic_open  # one atomic-write helper for the whole package
+    from cchsal.io import atomic_open  # one atomic-write helper for the whole package
 
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(columns), extrasaction="ignore", lineterminator="\n")
     writer.writeheader()
     for row in rows:
         writer.writerow({k: ("" if row.get(k) is None else row.get(k)) for k in columns})
-    with _atomic_open(os.fspath(path)) as handle:
+    with atomic_open(os.fspath(path)) as handle:
         handle.write(buffer.getvalue().encode())
 
 
@@ -791,9 +791,9 @@ def run_simplification_experiment(
     note(f"wall time {seconds:.0f} s")
     markdown = tables_markdown(rows, notes)
     files["tables"] = out_dir / "simplification_tables.md"
-    from cchsal.io import _atomic_open
+    from cchsal.io import atomic_open
 
-    with _atomic_open(os.fspath(files["tables"])) as handle:
+    with atomic_open(os.fspath(files["tables"])) as handle:
         handle.write(markdown.encode())
     order = ("fig10", "fig10_closeups", "fig11", "zero_saliency", "cch_variants", "variants_metro")
     images = [os.fspath(files[key]) for key in order if key in files]
