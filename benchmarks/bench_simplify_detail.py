@@ -63,7 +63,8 @@ from pathlib import Path  # noqa: E402
 import numpy as np  # noqa: E402
 
 from cchsal import data  # noqa: E402
-from cchsal.defaults import QEM_HOLD, QEM_PLACEMENT, RANK_FULL_REDUCTION, RANK_WEIGHT_CAP, RANK_WEIGHT_START  # noqa: E402
+from cchsal.defaults import MAX_NORMAL_TURN_CLI, MAX_NORMAL_TURN_EQ7, QEM_HOLD, QEM_PLACEMENT  # noqa: E402
+from cchsal.defaults import RANK_FULL_REDUCTION, RANK_WEIGHT_CAP, RANK_WEIGHT_START  # noqa: E402
 from cchsal.io import read  # noqa: E402
 from cchsal.distance import metro  # noqa: E402
 from cchsal.pipeline import saliency  # noqa: E402
@@ -75,7 +76,7 @@ MODELS = ("cow", "bunny", "horse", "plate", "bracket", "toy", "bunny-fine")
 VIEWS = {"cow": ((35.0, 20.0), "y"), "bunny": ((-35.0, 20.0), "y"), "horse": ((110.0, 15.0), "z"),
          "plate": ((20.0, 50.0), "z"), "bracket": ((30.0, 35.0), "z"), "toy": ((20.0, 10.0), "z"),
          "bunny-fine": ((-35.0, 20.0), "y")}  # fmt: skip
-WEIGHTINGS = ("paper", "normalized", "previous-cli", "rank", "rank-weighted", "rank-order", "meshlab",
+WEIGHTINGS = ("paper", "normalized", "previous-cli", "rank", "rank-weighted", "rank-order", "plain-flip", "meshlab",
               "meshlab-weighted")  # fmt: skip
 GOAL_OVERALL = 1.15
 GOAL_SALIENT = 0.85
@@ -87,6 +88,8 @@ SWEEP = [(c, s) for c in (3.0, 5.0, 10.0, 20.0) for s in (70.0, 80.0, 90.0)]
 #: ... and hold values (default cap and start, placement "plain") at these targets.
 HOLD_SWEEP = (0.0, 1e-7, 1e-6, 1e-5, 1e-4)
 HOLD_SWEEP_TARGETS = (1000, 2000)
+#: --turn-sweep: max_normal_turn values (degrees) tried for plain QEM and the rank default.
+TURN_SWEEP = (20.0, 30.0, 37.0, 45.0, 60.0, 90.0)
 
 
 # --------------------------------------------------------------------------- models
@@ -261,16 +264,23 @@ class Model:
             "salient": float(np.sqrt(np.maximum(squared, 0.0)).mean()) / self.diagonal,
         }
 
-    def run(self, target, weighting, cap=None, start=None, hold=None):
+    def run(self, target, weighting, cap=None, start=None, hold=None, turn=MAX_NORMAL_TURN_CLI):
+        """One simplification and its errors; ``turn`` is ``max_normal_turn`` (the CLI's by default)."""
         s = self.saliency
         began = time.perf_counter()
         if weighting == "plain":
-            result = simplify(self.points, self.faces, target_faces=target)
-        elif weighting in ("paper", "normalized"):
-            result = simplify(self.points, self.faces, target_faces=target, weights=saliency_weights(s, mode=weighting))
+            result = simplify(self.points, self.faces, target_faces=target, max_normal_turn=turn)
+        elif weighting == "plain-flip":  # the paper's QEM: the 90-degree flip test only
+            result = simplify(self.points, self.faces, target_faces=target, max_normal_turn=MAX_NORMAL_TURN_EQ7)
+        elif weighting == "paper":  # cchsal simplify --weight-mode paper: the paper's CCH-QEM, 90 degrees
+            result = simplify(self.points, self.faces, target_faces=target, weights=saliency_weights(s, mode="paper"),
+                              max_normal_turn=MAX_NORMAL_TURN_EQ7)
+        elif weighting == "normalized":
+            result = simplify(self.points, self.faces, target_faces=target, weights=saliency_weights(s, mode=weighting),
+                              max_normal_turn=turn)
         elif weighting == "previous-cli":
             weights = saliency_weights(self.previous_saliency(), mode="normalized")
-            result = simplify(self.points, self.faces, target_faces=target, weights=weights)
+            result = simplify(self.points, self.faces, target_faces=target, weights=weights, max_normal_turn=turn)
         elif weighting in ("rank", "rank-weighted", "rank-order", "sweep", "hold-sweep"):
             weights = saliency_weights(s, mode="rank", cap=cap, start_percentile=start,
                                        reduction=rank_reduction(len(self.faces), target))
@@ -280,7 +290,7 @@ class Model:
                 hold = 0.0
             options = {"hold": hold} if placement == "plain" else {}
             result = simplify(self.points, self.faces, target_faces=target, weights=weights, placement=placement,
-                              **options)
+                              max_normal_turn=turn, **options)
         elif weighting == "meshlab":
             result = meshlab_simplify(self.points, self.faces, target)
         elif weighting == "meshlab-weighted":
@@ -341,6 +351,52 @@ def meets(row):
     ok_overall = overall is None or overall <= GOAL_OVERALL
     ok_salient = salient is None or salient <= GOAL_SALIENT
     return ok_overall and ok_salient
+
+
+def turn_sweep(model, target):
+    """Plain QEM and the rank default at each TURN_SWEEP bound; ratios to plain QEM at 90 degrees
+    and (rank) to plain QEM at the same bound."""
+    plain = {turn: model.run(target, "plain", turn=turn)[1] for turn in TURN_SWEEP}
+    meshlab = model.run(target, "meshlab")[1]
+    out = []
+    for turn in TURN_SWEEP:
+        _, err, seconds = model.run(target, "rank", turn=turn)
+        row = {"model": model.name, "target": target, "turn": turn, "plain_faces": plain[turn]["faces"],
+               "plain_overall": plain[turn]["overall"], "meshlab_overall": meshlab["overall"],
+               "plain_vs_flip": ratio(plain[turn]["overall"], plain[90.0]["overall"]),
+               "overall_ratio": ratio(err["overall"], plain[turn]["overall"]),
+               "salient_ratio": ratio(err["salient"], plain[turn]["salient"]), "faces": err["faces"]}  # fmt: skip
+        out.append(row)
+        print(f"{model.name:10s} {target:5d} turn {turn:4g}: plain {row['plain_overall']:.2e} "
+              f"({fmt_ratio(row['plain_vs_flip'])} of 90 deg, meshlab {meshlab['overall']:.2e}) rank overall "
+              f"{fmt_ratio(row['overall_ratio'])} salient {fmt_ratio(row['salient_ratio'])} faces "
+              f"{row['plain_faces']}/{row['faces']} {'ok' if meets(row) else 'MISSES'}", flush=True)  # fmt: skip
+    return out
+
+
+def turn_markdown(turn_rows):
+    lines = ["", "## max_normal_turn: plain QEM and the rank default (overall / salient)", "",
+             "Per bound (degrees): plain QEM's overall Metro mean (fraction of the diagonal) and, in brackets, its "
+             "ratio to plain QEM at 90 degrees; then the rank default's overall / salient ratios to plain QEM at the "
+             "same bound. MeshLab's plain QEM overall in the last column.", ""]  # fmt: skip
+    lines.append("| model | target | " + " | ".join(f"{t:g} deg" for t in TURN_SWEEP) + " | MeshLab plain |")
+    lines.append("|---|---:|" + "---|" * len(TURN_SWEEP) + "---:|")
+    keys = list(dict.fromkeys((r["model"], r["target"]) for r in turn_rows))
+    for name, target in keys:
+        cells = []
+        for turn in TURN_SWEEP:
+            (r,) = [r for r in turn_rows if r["model"] == name and r["target"] == target and r["turn"] == turn]
+            mark = "" if meets(r) else " (misses)"
+            faces = "" if r["plain_faces"] <= target else f", plain stops at {r['plain_faces']}"
+            cells.append(f"{r['plain_overall']:.2e} ({fmt_ratio(r['plain_vs_flip'])}{faces}): "
+                         f"{fmt_ratio(r['overall_ratio'])} / {fmt_ratio(r['salient_ratio'])}{mark}")
+        lines.append(f"| {name} | {target} | " + " | ".join(cells) + f" | {r['meshlab_overall']:.2e} |")
+    lines.append("")
+    for turn in TURN_SWEEP:
+        mine = [r for r in turn_rows if r["turn"] == turn]
+        lines.append(f"- {turn:g} degrees: the rank default meets both goals in {sum(meets(r) for r in mine)} of "
+                     f"{len(mine)} runs.")
+    return lines
 
 
 # --------------------------------------------------------------------------- renders
@@ -417,17 +473,19 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--models", nargs="+", default=list(MODELS), choices=list(MODELS))
     parser.add_argument("--targets", nargs="+", type=int, default=[500, 1000, 2000, 5000])
-    parser.add_argument("--weightings", nargs="+", default=list(WEIGHTINGS), choices=list(WEIGHTINGS))
+    parser.add_argument("--weightings", nargs="*", default=list(WEIGHTINGS), choices=list(WEIGHTINGS))
     parser.add_argument("--samples", type=int, default=100_000, help="Metro face samples per direction")
     parser.add_argument("--seed", type=int, default=0, help="Metro sampling seed")
     parser.add_argument("--sweep", action="store_true", help="also sweep rank caps and starts at 1000 faces")
+    parser.add_argument("--turn-sweep", action="store_true",
+                        help=f"also run plain QEM and the rank default at max_normal_turn {TURN_SWEEP} at every target")
     parser.add_argument("--renders", type=Path, help="write detail_closeups.png (1000 faces) into this folder")
     parser.add_argument("--write", type=Path, help="also write the tables as Markdown to this file")
     args = parser.parse_args(argv)
 
     started = time.perf_counter()
     load_before = os.getloadavg()
-    rows, sweep_rows, hold_rows, models, meshes, notes, stats = [], [], [], [], {}, [], []
+    rows, sweep_rows, hold_rows, turn_rows, models, meshes, notes, stats = [], [], [], [], [], {}, [], []
     for name in args.models:
         model = Model(name, args.samples, args.seed)
         models.append(model)
@@ -455,6 +513,8 @@ def main(argv=None):
                 print(f"{name:10s} {target:5d} {weighting:16s} overall {fmt_ratio(row['overall_ratio']):>7s} "
                       f"salient {fmt_ratio(row['salient_ratio']):>7s} hausdorff {fmt_ratio(row['hausdorff_ratio']):>7s} "
                       f"faces {err['faces']} {'ok' if meets(row) else 'MISSES'}", flush=True)  # fmt: skip
+            if args.turn_sweep:
+                turn_rows += turn_sweep(model, target)
             if args.sweep and target in HOLD_SWEEP_TARGETS:
                 for hold in HOLD_SWEEP:
                     _, err, _ = model.run(target, "hold-sweep", hold=hold)
@@ -477,7 +537,7 @@ def main(argv=None):
         args.renders.mkdir(parents=True, exist_ok=True)
         renders = render_closeups([m for m in models if (m.name, "rank") in meshes], meshes, args.renders, 1000)
     elapsed = time.perf_counter() - started
-    text = markdown(rows, sweep_rows, hold_rows, notes, stats, args, elapsed, load_before, os.getloadavg(), renders)
+    text = markdown(rows, sweep_rows, hold_rows, turn_rows, notes, stats, args, elapsed, load_before, os.getloadavg(), renders)
     print(text)
     if args.write:
         args.write.parent.mkdir(parents=True, exist_ok=True)
@@ -485,7 +545,7 @@ def main(argv=None):
     return 0
 
 
-def markdown(rows, sweep_rows, hold_rows, notes, stats, args, elapsed, load_before, load_after, renders):
+def markdown(rows, sweep_rows, hold_rows, turn_rows, notes, stats, args, elapsed, load_before, load_after, renders):
     command = "benchmarks/bench_simplify_detail.py " + " ".join(sys.argv[1:])
     lines = [
         "# Saliency-weighted QEM: overall error against the error at the salient vertices",
@@ -574,6 +634,8 @@ def markdown(rows, sweep_rows, hold_rows, notes, stats, args, elapsed, load_befo
                 text = " | ".join(f"{fmt_ratio(r['overall_ratio'])} / {fmt_ratio(r['salient_ratio'])}" for r in cells)
                 lines.append(f"| {hold:g} | {target} | {text} | {max(r['overall_ratio'] for r in finite):.3f} "
                              f"| {max(r['salient_ratio'] for r in finite):.3f} |")  # fmt: skip
+    if turn_rows:
+        lines += turn_markdown(turn_rows)
     if renders:
         lines += ["", f"Close-ups: `{renders}`."]
     return "\n".join(lines) + "\n"

@@ -296,9 +296,10 @@ def test_non_manifold_vertices_match_a_python_link_check():
 # ----------------------------------------------------------------- brute-force twin of the loop
 
 
-def twin_simplify(points, faces, target, weights=None, placement="weighted", hold=0.0):
+def twin_simplify(points, faces, target, weights=None, placement="weighted", hold=0.0, max_normal_turn=90.0):
     """Greedy QEM written from SPEC 3 with Python sets: at each step, evaluate every
-    edge, and collapse the cheapest one that passes the link condition and the flip test.
+    edge, and collapse the cheapest one that passes the link condition and the flip test
+    (a face turning by more than ``max_normal_turn`` degrees, measured with arccos).
 
     With ``weights``, the weighted quadrics price the collapses and, unless
     ``placement="plain"``, also place the merged vertex; with ``placement="plain"`` a
@@ -374,7 +375,11 @@ def twin_simplify(points, faces, target, weights=None, placement="weighted", hol
                 sq = sum(np.sum((after[i] - after[(i + 1) % 3]) ** 2) for i in range(3))
                 if np.linalg.norm(n1) <= SLIVER_RATIO_MIN * sq:
                     return False
-                if n0 @ n1 <= FLIP_COSINE_MIN * np.linalg.norm(n0) * np.linalg.norm(n1):
+                if max_normal_turn == 90.0:
+                    if n0 @ n1 <= FLIP_COSINE_MIN * np.linalg.norm(n0) * np.linalg.norm(n1):
+                        return False
+                elif np.degrees(np.arccos(np.clip(n0 @ n1 / np.linalg.norm(n0) / np.linalg.norm(n1), -1, 1))) \
+                        >= max_normal_turn:
                     return False
         return True
 
@@ -446,6 +451,117 @@ def test_weighted_collapse_loop_matches_brute_force_twin(placement, hold):
     got_points, got_faces = simplify(points, faces, target_faces=120, weights=weights, placement=placement,
                                      **options)
     assert canonical(got_points, got_faces) == canonical(twin_points, twin_faces)
+
+
+@pytest.mark.parametrize("weighted, bound", [(False, 37.0), (True, 37.0), (False, 60.0)])
+def test_turn_bound_matches_brute_force_twin(weighted, bound):
+    points, faces = noisy_sphere(2, 0.08, seed=3)
+    weights = _smooth_weights(points) if weighted else None
+    twin_points, twin_faces = twin_simplify(points, faces, 100, weights=weights, max_normal_turn=bound)
+    got_points, got_faces = simplify(points, faces, target_faces=100, weights=weights, max_normal_turn=bound)
+    assert canonical(got_points, got_faces) == canonical(twin_points, twin_faces)
+    # the bound changed the result (else this test would not test it)
+    flip_points, flip_faces = simplify(points, faces, target_faces=100, weights=weights)
+    assert canonical(got_points, got_faces) != canonical(flip_points, flip_faces)
+
+
+def _turned_face():
+    """One face (0, 1, 2) whose vertex 0 moves from the origin to ``target``: its normal
+    (0, 0, 1) becomes (h, h, 1), a turn of exactly arccos(1 / sqrt(2 h**2 + 1)) = 50 degrees."""
+    h = np.tan(np.radians(50.0)) / np.sqrt(2.0)
+    positions = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0], [5, 5, 5]])
+    return positions, np.array([[0, 1, 2]]), np.array([0.0, 0.0, h])
+
+
+@pytest.mark.parametrize("bound, kept", [(90.0, True), (60.0, True), (50.5, True), (49.5, False), (37.0, False)])
+def test_turn_bound_by_hand(bound, kept):
+    from cchsal.simplification import _keeps_orientation, _turn_cosine
+
+    positions, faces, target = _turned_face()
+    corners = np.array([0], np.int64)  # corner 0: face 0, slot 0, the moved vertex 0
+    assert _keeps_orientation(0, 3, corners, 1, faces, positions, target, _turn_cosine(bound), SLIVER_RATIO_MIN) is kept
+
+
+def test_turn_bound_of_90_degrees_is_the_flip_test_exactly():
+    from cchsal.defaults import MAX_NORMAL_TURN_LIBRARY
+    from cchsal.simplification import _turn_cosine
+
+    assert MAX_NORMAL_TURN_LIBRARY == 90.0
+    assert _turn_cosine(90.0) == FLIP_COSINE_MIN == 0.0  # not cos(pi / 2) = 6e-17
+    points, faces = noisy_sphere(3, 0.05, seed=7)
+    weights = _smooth_weights(points)
+    for options in ({}, {"weights": weights}, {"weights": weights, "placement": "plain"}):
+        a = simplify(points, faces, target_faces=150, **options)
+        b = simplify(points, faces, target_faces=150, max_normal_turn=90, **options)
+        np.testing.assert_array_equal(a[0], b[0])
+        np.testing.assert_array_equal(a[1], b[1])
+
+
+def small_bracket():
+    """A CAD part by MeshLab's booleans, as in benchmarks/bench_simplify_detail.py but with
+    8-16-sided cylinders: a block minus a groove, two holes and a chamfer, plus a boss,
+    its faces split by trimesh to edges <= 0.4 (864 vertices, 1732 faces)."""
+    pymeshlab = pytest.importorskip("pymeshlab")
+    rotation = trimesh.transformations.rotation_matrix
+    block = trimesh.creation.box(extents=[2.0, 1.2, 0.6])
+    groove = trimesh.creation.cylinder(radius=0.3, height=3.0, sections=16)
+    groove.apply_transform(rotation(np.pi / 2, [1, 0, 0]))
+    groove.apply_translation([-0.35, 0.0, 0.32])
+    holes = [trimesh.creation.cylinder(radius=0.12, height=2.0, sections=8) for _ in range(2)]
+    holes[0].apply_translation([0.6, 0.3, 0.0])
+    holes[1].apply_translation([0.6, -0.3, 0.0])
+    chamfer = trimesh.creation.box(extents=[0.6, 3.0, 0.6])
+    chamfer.apply_transform(rotation(np.pi / 4, [0, 1, 0]))
+    chamfer.apply_translation([1.0, 0.0, 0.3])
+    boss = trimesh.creation.cylinder(radius=0.2, height=0.5, sections=12)
+    boss.apply_translation([0.15, 0.0, 0.45])
+    mesh_set = pymeshlab.MeshSet()
+    mesh_set.add_mesh(pymeshlab.Mesh(block.vertices, block.faces))
+    current = mesh_set.current_mesh_id()
+    for tool, union in ((groove, False), (holes[0], False), (holes[1], False), (chamfer, False), (boss, True)):
+        mesh_set.add_mesh(pymeshlab.Mesh(tool.vertices, tool.faces))
+        operation = mesh_set.generate_boolean_union if union else mesh_set.generate_boolean_difference
+        operation(first_mesh=current, second_mesh=mesh_set.current_mesh_id())
+        current = mesh_set.current_mesh_id()
+    mesh = mesh_set.current_mesh()
+    points, faces = trimesh.remesh.subdivide_to_size(mesh.vertex_matrix(), mesh.face_matrix(), max_edge=0.4,
+                                                     max_iter=20)  # fmt: skip
+    faces = np.asarray(faces, np.int64)  # one face order (the booleans' varies)
+    faces = faces[np.arange(len(faces))[:, None], (np.argmin(faces, axis=1)[:, None] + np.arange(3)) % 3]
+    return np.asarray(points, np.float64), faces[np.lexsort(faces.T[::-1])]
+
+
+def off_surface(points, faces, out_points, out_faces):
+    """Largest distance from the vertices, edge midpoints and centroids of the output to the input."""
+    igl = pytest.importorskip("igl")
+    samples = np.concatenate([out_points, out_points[out_faces].mean(axis=1),
+                              0.5 * (out_points[out_faces[:, 0]] + out_points[out_faces[:, 1]])])  # fmt: skip
+    squared, _, _ = igl.point_mesh_squared_distance(samples, points, faces)
+    return float(np.sqrt(squared.max()))
+
+
+def test_turn_bound_keeps_a_faceted_cad_part_where_the_flip_test_slides_along_creases():
+    # plain QEM: at 90 degrees zero-cost collapses along the creases drag faces across them
+    # and the part loses its shape; the default bound rejects those and keeps the part exact
+    from cchsal.defaults import MAX_NORMAL_TURN_CLI
+
+    points, faces = small_bracket()
+    diagonal = np.linalg.norm(points.max(axis=0) - points.min(axis=0))
+    bounded = simplify(points, faces, target_faces=346, max_normal_turn=MAX_NORMAL_TURN_CLI)
+    flip_only = simplify(points, faces, target_faces=346)
+    assert len(bounded[1]) == len(flip_only[1]) == 346
+    assert_manifold(bounded[1])
+    assert off_surface(points, faces, *bounded) < 1e-9 * diagonal
+    assert off_surface(points, faces, *flip_only) > 1e-3 * diagonal
+
+
+def test_turn_bound_that_stops_early_warns_with_the_bound():
+    points, faces = noisy_sphere(2, 0.05, seed=8)
+    with pytest.warns(UserWarning, match=r"stopped at \d+ faces, above target_faces=20: .* by more than "
+                                         r"max_normal_turn=1 degrees"):
+        _, out_faces = simplify(points, faces, target_faces=20, max_normal_turn=1)
+    assert len(out_faces) > 20
+    assert len(simplify(points, faces, target_faces=20)[1]) == 20
 
 
 def test_hold_changes_the_order_of_the_plain_placement():
@@ -774,6 +890,12 @@ def test_saliency_weights_eq7_by_hand():
         ({"hold": -1.0, "placement": "plain"}, ValueError, "hold must be >= 0; got -1"),
         ({"hold": "big", "placement": "plain"}, TypeError, "hold must be a finite number >= 0"),
         ({"hold": float("inf"), "placement": "plain"}, TypeError, "hold must be a finite number >= 0"),
+        ({"max_normal_turn": 0}, ValueError, r"max_normal_turn must be in \(0, 90\] degrees .*; got 0"),
+        ({"max_normal_turn": 90.5}, ValueError, r"max_normal_turn must be in \(0, 90\] degrees .*; got 90.5"),
+        ({"max_normal_turn": -10.0}, ValueError, r"max_normal_turn must be in \(0, 90\]"),
+        ({"max_normal_turn": float("nan")}, TypeError, "max_normal_turn must be a finite number of degrees"),
+        ({"max_normal_turn": "37"}, TypeError, "max_normal_turn must be a finite number of degrees"),
+        ({"max_normal_turn": True}, TypeError, "max_normal_turn must be a finite number of degrees"),
     ],
 )
 def test_simplify_errors(kwargs, error, match):

@@ -303,6 +303,7 @@ def test_cli_simplify_end_to_end_writes_a_ply(tmp_path):
 
 
 def test_cli_simplify_matches_the_library(tmp_path):
+    from cchsal.defaults import MAX_NORMAL_TURN_CLI, MAX_NORMAL_TURN_EQ7
     from cchsal.pipeline import saliency
     from cchsal.simplification import saliency_weights, simplify
 
@@ -312,6 +313,9 @@ def test_cli_simplify_matches_the_library(tmp_path):
     reduction = 1 - 800 / len(cow.faces)
     cases = {
         "none": (["--weights", "none"], None, "weighted"),
+        # the paper's plain QEM: no weights, the 90-degree flip test
+        "none-paper": (["--weights", "none", "--weight-mode", "paper"], None, "weighted"),
+        "none-turn": (["--weights", "none", "--max-normal-turn", "60"], None, "weighted"),
         "file": (["--weights", str(tmp_path / "s.npy")], saliency_weights(values, mode="rank", reduction=reduction),
                  "plain"),
         "paper": (["--weights", "cch", "--weight-mode", "paper", "--curvature", "auto", "--quantization", "uniform"],
@@ -331,8 +335,10 @@ def test_cli_simplify_matches_the_library(tmp_path):
     for name, (options, weights, placement) in cases.items():
         out = tmp_path / f"{name}.ply"
         assert main(["simplify", str(COW), "-o", str(out), "--faces", "800", "--quiet", *options]) == 0
+        # --weight-mode paper keeps the paper's flip test; everything else the measured bound
+        turn = 60.0 if name == "none-turn" else MAX_NORMAL_TURN_EQ7 if "paper" in name else MAX_NORMAL_TURN_CLI
         expected_points, expected_faces = simplify(cow.points, cow.faces, target_faces=800, weights=weights,
-                                                   placement=placement)  # fmt: skip
+                                                   placement=placement, max_normal_turn=turn)  # fmt: skip
         got = read(out)
         np.testing.assert_array_equal(got.faces, expected_faces)
         np.testing.assert_array_equal(got.points, expected_points)
@@ -420,6 +426,13 @@ def _bad_cases(tmp_path):
         (["simplify", c, "-o", out, "--faces", "10", "--weight-mode", "normalized", "--alpha-percentile", "101"],
          r"--alpha-percentile: alpha_percentile must be in \[0, 100\]; got 101.0"),
         (["simplify", c, "-o", out, "--faces", "ten"], "invalid int value"),
+        (["simplify", c, "-o", out, "--faces", "10", "--max-normal-turn", "0"],
+         r"--max-normal-turn: max_normal_turn must be in \(0, 90\] degrees .*; got 0"),
+        (["simplify", c, "-o", out, "--faces", "10", "--weights", "none", "--max-normal-turn", "120"],
+         r"--max-normal-turn: max_normal_turn must be in \(0, 90\] degrees .*; got 120"),
+        (["simplify", c, "-o", out, "--faces", "10", "--max-normal-turn", "nan"],
+         "--max-normal-turn: max_normal_turn must be a finite number of degrees"),
+        (["simplify", c, "-o", out, "--faces", "10", "--max-normal-turn", "steep"], "invalid float value"),
         (["metro", c, str(cloud)], r"is a point cloud \(no faces\)"),
         (["metro", c, str(good), "--samples", "0"], "--samples: samples must be an integer >= 1; got 0"),
         (["metro", c, str(tmp_path / "nothing.ply")], "no such file"),

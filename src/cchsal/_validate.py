@@ -100,6 +100,16 @@ def positive_int(value, name: str, *, minimum: int = 1) -> int:
     return value
 
 
+def normal_turn(value, name: str = "max_normal_turn") -> float:
+    """Return ``value`` as a float angle in degrees in (0, 90] (a bound on how far a face may turn)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not np.isfinite(value):
+        raise TypeError(f"{name} must be a finite number of degrees in (0, 90]; got {value!r}")
+    value = float(value)
+    if not 0.0 < value <= 90.0:
+        raise ValueError(f"{name} must be in (0, 90] degrees (90: only flips are rejected); got {value:g}")
+    return value
+
+
 def one_of(value, name: str, choices) -> str:
     """Return ``value`` if it is one of ``choices``."""
     if value not in choices:

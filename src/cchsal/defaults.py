@@ -42,6 +42,19 @@ QEM_PLACEMENT_EQ7 = "weighted"
 #: price, which breaks the exact ties of planar and cylindrical regions toward the salient
 #: vertices (a CAD-like plate's salient error was 1.09x plain QEM at 2000 faces without it).
 QEM_HOLD = 1e-6
+#: How far an edge collapse may turn the normal of a face that survives it, in degrees
+#: (`simplify(..., max_normal_turn=...)`, `cchsal simplify --max-normal-turn`):
+#: - the library: 90, SPEC 3's flip test, so that `simplify` is the paper's QEM by default
+#:   (and the paper experiments, which call it, are unchanged);
+#: - `cchsal simplify`, with or without weights (`--weights none` is the user's plain QEM and
+#:   the baseline of issue 12's goals): MAX_NORMAL_TURN_CLI, measured by
+#:   benchmarks/bench_simplify_detail.py (docs/results-simplification.md): at 90 degrees a
+#:   collapse slides a vertex along a crease at zero quadric cost and turns a face by ~40
+#:   degrees, which made plain QEM 12-60x MeshLab's error on a CAD part;
+#: - `cchsal simplify --weight-mode paper` keeps MAX_NORMAL_TURN_EQ7 = 90 (the paper's).
+MAX_NORMAL_TURN_LIBRARY = 90.0
+MAX_NORMAL_TURN_CLI = 30.0
+MAX_NORMAL_TURN_EQ7 = 90.0
 #: `saliency_weights(mode="rank")`: W = 1 below the RANK_WEIGHT_START-th percentile of the
 #: saliency, rising linearly with the rank to RANK_WEIGHT_CAP at the most salient vertex.
 #: Measured in docs/results-simplification.md (benchmarks/bench_simplify_detail.py).

@@ -12,7 +12,9 @@ of the paper's eq. 7 (Wei et al., section III-C; Lee et al. 2005 use the same sc
 * the merged vertex gets ``Q = Q_i + Q_j`` and the position that minimises it (the 3x3
   system), or, when that system is ill-conditioned, the best of the two endpoints and
   the midpoint;
-* a collapse is rejected when it would flip or degenerate a face, or when it fails the
+* a collapse is rejected when it would flip or degenerate a face (or, with
+  ``max_normal_turn`` below 90 degrees, turn a face's normal by more than that), or when it
+  fails the
   link condition (the mesh would stop being a manifold, a boundary loop would pinch or
   vanish, a tetrahedron would fold flat).
 
@@ -29,8 +31,9 @@ import warnings
 import numpy as np
 from numba import njit
 
-from cchsal._validate import as_faces, as_points, positive, positive_int
-from cchsal.defaults import QEM_ALPHA_PERCENTILE, QEM_HOLD, QEM_LAMBDA, QEM_WEIGHT_MODE_LIBRARY, RANK_FULL_REDUCTION
+from cchsal._validate import as_faces, as_points, normal_turn, positive, positive_int
+from cchsal.defaults import MAX_NORMAL_TURN_LIBRARY, QEM_ALPHA_PERCENTILE, QEM_HOLD, QEM_LAMBDA, QEM_WEIGHT_MODE_LIBRARY
+from cchsal.defaults import RANK_FULL_REDUCTION
 from cchsal.defaults import RANK_WEIGHT_CAP, RANK_WEIGHT_START
 
 __all__ = ["PLACEMENTS", "WEIGHT_MODES", "rank_reduction", "saliency_weights", "simplify"]
@@ -51,7 +54,7 @@ BOUNDARY_WEIGHT = 100.0
 #: direction of the quadric and the endpoint/midpoint fallback is safer.
 PLACEMENT_CONDITION_MAX = 1e4
 #: A collapse is rejected when a surviving face's normal turns by more than 90 degrees
-#: (cosine below this), i.e. the face flips.
+#: (cosine below this), i.e. the face flips: SPEC 3's test, ``max_normal_turn=90``.
 FLIP_COSINE_MIN = 0.0
 #: ...or when a surviving face becomes a sliver: twice its area below this fraction of
 #: the sum of its squared edge lengths (an equilateral triangle has about 0.29).
@@ -887,7 +890,7 @@ def _collapse_loop(positions, quadrics, cost_quadrics, separate, faces, edges, b
 # --------------------------------------------------------------------------- public API
 
 
-def simplify(points, faces, *, target_faces, weights=None, placement="weighted", hold=None):
+def simplify(points, faces, *, target_faces, weights=None, placement="weighted", hold=None, max_normal_turn=None):
     """Simplify a triangle mesh to ``target_faces`` faces by quadric edge collapse.
 
     Garland and Heckbert's QEM (1997) with optional per-vertex weights (the paper's
@@ -920,6 +923,13 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
         ``hold * (W - 1) * A * |x - p|**2``, with ``p`` its position and ``A`` a third
         of the area of its faces (see Notes). 0 prices collapses by the weighted plane
         quadrics alone.
+    max_normal_turn : float, optional
+        Largest angle, in degrees, by which a collapse may turn the normal of a face that
+        survives it, in (0, 90]; a collapse that turns any face further is rejected.
+        Default :data:`cchsal.defaults.MAX_NORMAL_TURN_LIBRARY` = 90, SPEC 3's flip test
+        (the paper's QEM, bit for bit); ``cchsal simplify`` uses
+        :data:`cchsal.defaults.MAX_NORMAL_TURN_CLI` (see Notes). Values above 90 would let
+        faces fold over and are refused.
 
     Returns
     -------
@@ -937,9 +947,10 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
         Bad shapes, indices out of range, ``target_faces`` < 1 or larger than the
         number of faces, ``weights`` of the wrong length, not finite or negative, an
         unknown ``placement``, a negative ``hold`` or one given with
-        ``placement="weighted"``.
+        ``placement="weighted"``, or a ``max_normal_turn`` outside (0, 90].
     TypeError
-        Non-numeric input, non-integer ``target_faces``.
+        Non-numeric input, non-integer ``target_faces``, a ``max_normal_turn`` that is not
+        a finite number.
 
     Warns
     -----
@@ -961,7 +972,8 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
     the cheapest of the two endpoints and the midpoint.
 
     *Rejected collapses.* A collapse is not performed if a surviving face would turn
-    by more than 90 degrees or become a sliver, or if it breaks the link condition
+    by more than ``max_normal_turn`` (90 degrees: flip) or become a sliver, or if it
+    breaks the link condition
     (Dey et al. 1999, with the boundary closed by a virtual cone vertex): the output
     of a manifold input is a manifold with the same number of boundary loops, and the
     same genus.
@@ -983,6 +995,17 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
     only collapses whose plane cost is nearly zero. It never places vertices (the plain
     quadric does), and a vertex with ``W <= 1`` gets none.
     (docs/results-simplification.md measures it.)
+
+    *Normal turn.* Plane quadrics only hold the planes of the input faces a vertex has
+    gathered, so a collapse can slide a vertex along a crease at zero cost while it
+    drags a face that earlier collapses made (whose plane no quadric holds) across the
+    crease; the flip test lets any turn below 90 degrees through. On a CAD part made by
+    booleans such collapses made our plain QEM 12-60x MeshLab's error;
+    a bound well below 90 degrees (``cchsal simplify``'s
+    :data:`cchsal.defaults.MAX_NORMAL_TURN_CLI`) rejects them
+    (docs/results-simplification.md measures it). A stricter bound rejects more
+    collapses, so a very low one may stop the simplification above ``target_faces``
+    (with the warning below).
 
     *Weights.* The paper also carries ``W = W_i + W_j`` to the merged vertex. Its
     quadric ``Q = Q_i + Q_j`` already holds both weights, and no later step reads W,
@@ -1022,6 +1045,7 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
         if hold < 0:
             raise ValueError(f"hold must be >= 0; got {hold:g}")
     hold = (QEM_HOLD if hold is None else float(hold)) if placement == "plain" else 0.0
+    max_normal_turn = normal_turn(MAX_NORMAL_TURN_LIBRARY if max_normal_turn is None else max_normal_turn)
     if weights is not None:
         try:
             weights = np.asarray(weights, dtype=np.float64)
@@ -1044,7 +1068,18 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
             stacklevel=2,
         )
         faces = faces[~degenerate]
-    return _simplify(points, faces, target_faces, weights, placement=placement, hold=hold)
+    return _simplify(points, faces, target_faces, weights, placement=placement, hold=hold,
+                     max_normal_turn=max_normal_turn)
+
+
+def _turn_cosine(max_normal_turn):
+    """The cosine below which a face's normal has turned by more than ``max_normal_turn`` degrees.
+
+    Exactly :data:`FLIP_COSINE_MIN` (0) at 90 degrees, where ``cos(pi / 2)`` would be 6e-17.
+    """
+    if max_normal_turn == 90.0:
+        return FLIP_COSINE_MIN
+    return float(np.cos(np.radians(max_normal_turn)))
 
 
 def _hold_quadrics(positions, faces, weights, hold):
@@ -1067,7 +1102,7 @@ def _hold_quadrics(positions, faces, weights, hold):
 
 
 def _simplify(points, faces, target_faces, weights, *, placement="weighted", hold=0.0, plane_weighting=PLANE_WEIGHTING,
-              condition_max=PLACEMENT_CONDITION_MAX):
+              condition_max=PLACEMENT_CONDITION_MAX, max_normal_turn=90.0):
     """The work of :func:`simplify` on validated input (faces without repeated vertices).
 
     ``plane_weighting`` and ``condition_max`` are exposed here for the benchmark only.
@@ -1106,7 +1141,7 @@ def _simplify(points, faces, target_faces, weights, *, placement="weighted", hol
 
     face_alive, _, faces_left = _collapse_loop(
         positions, quadrics, cost_quadrics, separate, mesh_faces, edges, boundary, locked, target_faces,
-        condition_max, FLIP_COSINE_MIN, SLIVER_RATIO_MIN,
+        condition_max, _turn_cosine(max_normal_turn), SLIVER_RATIO_MIN,
     )
     kept_faces = mesh_faces[face_alive]
     kept_vertices = np.unique(kept_faces)
@@ -1115,7 +1150,9 @@ def _simplify(points, faces, target_faces, weights, *, placement="weighted", hol
     if faces_left > target_faces:
         warnings.warn(
             f"simplify stopped at {faces_left} faces, above target_faces={target_faces}: "
-            "no remaining edge collapse keeps the mesh manifold without flipping a face",
+            "no remaining edge collapse keeps the mesh manifold without "
+            + ("flipping a face" if max_normal_turn == 90.0 else
+               f"turning a face's normal by more than max_normal_turn={max_normal_turn:g} degrees"),
             UserWarning,
             stacklevel=3,
         )

@@ -13,7 +13,7 @@ from cchsal.errors import InputError
 #: The library keywords that `cchsal simplify` passes straight from an option.
 _SIMPLIFY_OPTIONS = {
     "target_faces": "--faces", "lam": "--lam", "alpha_percentile": "--alpha-percentile", "cap": "--cap",
-    "start_percentile": "--rank-start", "placement": "--placement",
+    "start_percentile": "--rank-start", "placement": "--placement", "max_normal_turn": "--max-normal-turn",
 }  # fmt: skip
 
 
@@ -21,7 +21,8 @@ def add_simplify(sub) -> None:
     from cchsal.defaults import QEM_ALPHA_PERCENTILE, QEM_LAMBDA, SIMPLIFY_WEIGHTS_CLI
     from cchsal.defaults import QEM_PLACEMENT, QEM_PLACEMENT_EQ7, RANK_WEIGHT_CAP, RANK_WEIGHT_START
     from cchsal.defaults import QEM_WEIGHT_MODE_CLI as DEFAULT_WEIGHT_MODE
-    from cchsal.defaults import SIMPLIFY_CCH_CURVATURE, SIMPLIFY_CCH_QUANTIZATION
+    from cchsal.defaults import MAX_NORMAL_TURN_CLI, MAX_NORMAL_TURN_EQ7, SIMPLIFY_CCH_CURVATURE
+    from cchsal.defaults import SIMPLIFY_CCH_QUANTIZATION
     from cchsal.methods import METHODS, curvature_choices
     from cchsal.simplification import PLACEMENTS, WEIGHT_MODES
 
@@ -51,7 +52,10 @@ def add_simplify(sub) -> None:
             "S), which gives a zero quadric to every vertex with S = 0; CCH saliency is exactly 0 on about\n"
             "half of the bunny, and that half collapses into a few large triangles (Hausdorff error about\n"
             "15 % of the diagonal at 1000 faces; see docs/results-simplification.md). A closed mesh loses\n"
-            "two faces per collapse, so an odd --faces gives one face less."
+            "two faces per collapse, so an odd --faces gives one face less.\n"
+            f"--max-normal-turn (default {MAX_NORMAL_TURN_CLI:g} degrees, also with --weights none; {MAX_NORMAL_TURN_EQ7:g}, the\n"
+            "paper's flip test, with --weight-mode paper): a collapse that turns a remaining face's normal\n"
+            "further is rejected, so that a vertex cannot slide along a crease and drag faces across it."
         ),
     )  # fmt: skip
     p.add_argument("input", help="triangle mesh (.obj .ply .off .stl)")
@@ -74,6 +78,11 @@ def add_simplify(sub) -> None:
         help=f"merged vertex at the weighted quadric's minimum, or at the plain one's (weights then only "
         f"reorder collapses); default {QEM_PLACEMENT} with --weight-mode rank, {QEM_PLACEMENT_EQ7} (the paper's) "
         "with eq. 7",
+    )  # fmt: skip
+    p.add_argument(
+        "--max-normal-turn", type=float, default=None, metavar="DEG",
+        help=f"largest turn of a face's normal a collapse may cause, in (0, 90] degrees; default "
+        f"{MAX_NORMAL_TURN_CLI:g}, {MAX_NORMAL_TURN_EQ7:g} (the paper's flip test) with --weight-mode paper",
     )  # fmt: skip
     p.add_argument("--lam", type=float, default=None, help=f"eq. 7's lambda (default {QEM_LAMBDA:g})")
     p.add_argument(
@@ -130,6 +139,7 @@ def _saliency_values(kind, surface, args, ui):
 def run_simplify(args, ui) -> int:
     import warnings
 
+    from cchsal._validate import normal_turn
     from cchsal.io import write
     from cchsal.simplification import rank_reduction, saliency_weights, simplify
 
@@ -141,8 +151,13 @@ def run_simplify(args, ui) -> int:
         from cchsal.defaults import QEM_PLACEMENT, QEM_PLACEMENT_EQ7
 
         args.placement = QEM_PLACEMENT if args.weight_mode == "rank" else QEM_PLACEMENT_EQ7
+    if args.max_normal_turn is None:  # the measured bound; --weight-mode paper keeps the paper's flip test
+        from cchsal.defaults import MAX_NORMAL_TURN_CLI, MAX_NORMAL_TURN_EQ7
+
+        args.max_normal_turn = MAX_NORMAL_TURN_EQ7 if args.weight_mode == "paper" else MAX_NORMAL_TURN_CLI
     with about("--weight-mode", _SIMPLIFY_OPTIONS):  # the weight options, before any work
         saliency_weights(np.zeros(1), **_weight_options(args))
+        normal_turn(args.max_normal_turn)
     t0 = time.perf_counter()
     surface = read_mesh(args.input, ui)
     with about(args.input, _SIMPLIFY_OPTIONS):
@@ -157,7 +172,7 @@ def run_simplify(args, ui) -> int:
     with ui.step(steps), warnings.catch_warnings(record=True) as caught, about(args.input, _SIMPLIFY_OPTIONS):
         warnings.simplefilter("always")
         points, faces = simplify(surface.points, surface.faces, target_faces=args.faces, weights=weights,
-                                 placement=args.placement)  # fmt: skip
+                                 placement=args.placement, max_normal_turn=args.max_normal_turn)  # fmt: skip
     for warning in caught:
         ui.warn(str(warning.message))
     with ui.step(f"writing {args.output}"):
@@ -173,6 +188,7 @@ def run_simplify(args, ui) -> int:
         )
     else:
         ui.say("weights    none")
+    ui.say(f"collapses  rejected if a face turns by more than {args.max_normal_turn:g} degrees")
     ui.say(f"output     {len(points):,} vertices, {len(faces):,} faces")
     ui.say(f"written    {args.output}")
     ui.say(f"time       {time.perf_counter() - t0:.2f} s")
