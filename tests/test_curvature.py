@@ -313,6 +313,28 @@ def test_ball_kernel_matches_twin(n, radius):
     _assert_twin(curvature._quadric(points, None, None, radius, None), twin)
 
 
+@pytest.mark.parametrize("options", [{}, {"neighbors": 24}, {"radius": 0.5}])
+def test_same_values_for_any_thread_count(options):
+    """Each center depends on its own ball only: one thread and all of them agree to the bit.
+
+    9,000 points make two tasks of the kernel (neighbors.TASK_CENTERS = 4096 centers each);
+    radius 0.5 holds about 550 points per ball, so those fits are thinned.
+    """
+    import numba
+
+    points = _noisy_cloud(9000, seed=21)
+    before = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        one = (gaussian_curvature(points, **options), mean_curvature(points, **options))
+        numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
+        every = (gaussian_curvature(points, **options), mean_curvature(points, **options))
+    finally:
+        numba.set_num_threads(before)
+    for a, b in zip(one, every):
+        assert np.array_equal(a, b)
+
+
 def test_sparse_balls_fall_back_to_nearest_points():
     points = _noisy_cloud(300, seed=8)
     radius = 0.2  # most balls hold fewer than 10 points

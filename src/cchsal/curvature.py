@@ -401,88 +401,128 @@ def _solve_spd6(matrix, rhs, out):
 
 
 @njit(cache=True)
-def _eigh3(a, vectors):
-    """Eigen-decomposition of a symmetric 3x3 matrix by cyclic Jacobi rotations.
-
-    Overwrites ``a`` (its diagonal ends up holding the eigenvalues) and fills the columns
-    of ``vectors``; returns the column indices of the smallest and largest eigenvalue.
-    Allocation-free, unlike ``np.linalg.eigh``, whose per-call cost dominated the fit on
-    small neighborhoods (1M points: 2.4 s of a 2.9 s kernel).
-    """
-    for p in range(3):
-        for q in range(3):
-            vectors[p, q] = 1.0 if p == q else 0.0
-    for _ in range(50):
-        off = a[0, 1] * a[0, 1] + a[0, 2] * a[0, 2] + a[1, 2] * a[1, 2]
-        diag = a[0, 0] * a[0, 0] + a[1, 1] * a[1, 1] + a[2, 2] * a[2, 2]
-        if off <= 1e-32 * diag or off == 0.0:
-            break
-        for p in range(2):
-            for q in range(p + 1, 3):
-                apq = a[p, q]
-                if apq == 0.0:
-                    continue
-                theta = (a[q, q] - a[p, p]) / (2.0 * apq)
-                t = (1.0 if theta >= 0.0 else -1.0) / (abs(theta) + np.sqrt(theta * theta + 1.0))
-                c = 1.0 / np.sqrt(t * t + 1.0)
-                s = t * c
-                for r in range(3):  # A <- A J (columns p, q)
-                    arp, arq = a[r, p], a[r, q]
-                    a[r, p] = c * arp - s * arq
-                    a[r, q] = s * arp + c * arq
-                for r in range(3):  # A <- J^T A (rows p, q)
-                    apr, aqr = a[p, r], a[q, r]
-                    a[p, r] = c * apr - s * aqr
-                    a[q, r] = s * apr + c * aqr
-                for r in range(3):
-                    vrp, vrq = vectors[r, p], vectors[r, q]
-                    vectors[r, p] = c * vrp - s * vrq
-                    vectors[r, q] = s * vrp + c * vrq
-    smallest = 0
-    largest = 0
-    for p in range(1, 3):
-        if a[p, p] < a[smallest, smallest]:
-            smallest = p
-        if a[p, p] > a[largest, largest]:
-            largest = p
-    if smallest == largest:  # isotropic: any frame will do
-        largest = (smallest + 1) % 3
-    return smallest, largest
-
-
-@njit(cache=True)
 def _frame(m, s1, s2, orient, frame):
     """PCA frame from first and second moments of the offsets ``d = q - center``.
 
     ``s1 = sum d``, ``s2 = sum d d^T`` over the ``m`` neighbors. Writes the rows e1, e2,
     normal of a right-handed frame into ``frame`` (3, 3), the normal turned toward
     ``orient``; returns the RMS offset length (the fit's unit), 0 if all points coincide.
+
+    The normal is the eigenvector of the covariance's smallest eigenvalue, in closed form:
+    the eigenvalue by the trigonometric formula for symmetric 3x3 matrices (accurate to
+    rounding of the largest one where it matters, since the smallest is well apart from
+    the other two on a surface), the vector as the longest cross product of two rows of
+    ``cov - smallest I``. The fit is invariant under a rotation of the tangent plane
+    (its design spans the same space in any tangent basis), so e1 is any tangent
+    direction: the coordinate axis least aligned with the normal, made orthogonal to it.
+    Five times cheaper than the Jacobi rotations it replaces (0.92x the kernel's CPU on the
+    140k bunny); K moves by the ridge's dependence on that basis, at most 9e-11 of max |K|
+    there (docs/benchmarks.md).
     """
-    cov = np.empty((3, 3))
-    vectors = np.empty((3, 3))
-    for p in range(3):
-        for q in range(3):
-            cov[p, q] = s2[p, q] / m - (s1[p] / m) * (s1[q] / m)
-    smallest, largest = _eigh3(cov, vectors)
-    sign = 1.0
-    if vectors[0, smallest] * orient[0] + vectors[1, smallest] * orient[1] + vectors[2, smallest] * orient[2] < 0.0:
-        sign = -1.0
-    for d in range(3):
-        frame[2, d] = sign * vectors[d, smallest]
-        frame[0, d] = vectors[d, largest]
-    frame[1, 0] = frame[2, 1] * frame[0, 2] - frame[2, 2] * frame[0, 1]
-    frame[1, 1] = frame[2, 2] * frame[0, 0] - frame[2, 0] * frame[0, 2]
-    frame[1, 2] = frame[2, 0] * frame[0, 1] - frame[2, 1] * frame[0, 0]
+    inv = 1.0 / m
+    mx, my, mz = s1[0] * inv, s1[1] * inv, s1[2] * inv
+    c00 = s2[0, 0] * inv - mx * mx
+    c11 = s2[1, 1] * inv - my * my
+    c22 = s2[2, 2] * inv - mz * mz
+    c01 = s2[0, 1] * inv - mx * my
+    c02 = s2[0, 2] * inv - mx * mz
+    c12 = s2[1, 2] * inv - my * mz
+    q = (c00 + c11 + c22) / 3.0
+    p1 = c01 * c01 + c02 * c02 + c12 * c12
+    b00, b11, b22 = c00 - q, c11 - q, c22 - q
+    p2 = b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * p1
+    nx = 0.0
+    ny = 0.0
+    nz = 1.0
+    if p2 > 0.0:
+        p = np.sqrt(p2 / 6.0)
+        det = b00 * (b11 * b22 - c12 * c12) - c01 * (c01 * b22 - c12 * c02) + c02 * (c01 * c12 - b11 * c02)
+        rr = det / (2.0 * p * p * p)
+        if rr < -1.0:
+            rr = -1.0
+        elif rr > 1.0:
+            rr = 1.0
+        phi = np.arccos(rr) / 3.0
+        smallest = q + 2.0 * p * np.cos(phi + 2.0943951023931957)
+        for refinement in range(3):
+            if refinement > 0:
+                # Rayleigh quotient of the vector found: the formula loses half the digits
+                # of the two smaller eigenvalues when they are close to each other next to
+                # the largest (an elongated ball); two rounds restore them
+                smallest = (
+                    nx * (c00 * nx + c01 * ny + c02 * nz)
+                    + ny * (c01 * nx + c11 * ny + c12 * nz)
+                    + nz * (c02 * nx + c12 * ny + c22 * nz)
+                )
+            a00, a11, a22 = c00 - smallest, c11 - smallest, c22 - smallest
+            # null vector of cov - smallest I: the longest cross product of two of its rows
+            u0, u1, u2 = c01 * c12 - c02 * a11, c02 * c01 - a00 * c12, a00 * a11 - c01 * c01
+            v0, v1, v2 = c01 * a22 - c02 * c12, c02 * c02 - a00 * a22, a00 * c12 - c01 * c02
+            w0, w1, w2 = a11 * a22 - c12 * c12, c12 * c02 - c01 * a22, c01 * c12 - a11 * c02
+            nu = u0 * u0 + u1 * u1 + u2 * u2
+            nv = v0 * v0 + v1 * v1 + v2 * v2
+            nw = w0 * w0 + w1 * w1 + w2 * w2
+            best = nu
+            nx, ny, nz = u0, u1, u2
+            if nv > best:
+                best = nv
+                nx, ny, nz = v0, v1, v2
+            if nw > best:
+                best = nw
+                nx, ny, nz = w0, w1, w2
+            rows = a00 * a00 + a11 * a11 + a22 * a22 + 2.0 * p1
+            if not best > 1e-24 * rows * rows:
+                break
+            length = np.sqrt(best)
+            nx, ny, nz = nx / length, ny / length, nz / length
+        if not best > 1e-24 * rows * rows:
+            # cov - smallest I has rank <= 1 (two equal smallest eigenvalues: collinear
+            # points): any vector orthogonal to its longest row
+            r0 = a00 * a00 + c01 * c01 + c02 * c02
+            r1 = c01 * c01 + a11 * a11 + c12 * c12
+            r2 = c02 * c02 + c12 * c12 + a22 * a22
+            gx, gy, gz = a00, c01, c02
+            if r1 > r0 and r1 >= r2:
+                gx, gy, gz = c01, a11, c12
+            elif r2 > r0 and r2 > r1:
+                gx, gy, gz = c02, c12, a22
+            if abs(gx) <= abs(gy) and abs(gx) <= abs(gz):
+                nx, ny, nz = 0.0, -gz, gy
+            elif abs(gy) <= abs(gz):
+                nx, ny, nz = gz, 0.0, -gx
+            else:
+                nx, ny, nz = -gy, gx, 0.0
+            length = np.sqrt(nx * nx + ny * ny + nz * nz)
+            if length > 0.0:
+                nx, ny, nz = nx / length, ny / length, nz / length
+            else:
+                nx, ny, nz = 0.0, 0.0, 1.0
+    if nx * orient[0] + ny * orient[1] + nz * orient[2] < 0.0:
+        nx, ny, nz = -nx, -ny, -nz
+    # e1: the coordinate axis least aligned with the normal, made orthogonal to it
+    if abs(nx) <= abs(ny) and abs(nx) <= abs(nz):
+        ex, ey, ez = 1.0 - nx * nx, -nx * ny, -nx * nz
+    elif abs(ny) <= abs(nz):
+        ex, ey, ez = -ny * nx, 1.0 - ny * ny, -ny * nz
+    else:
+        ex, ey, ez = -nz * nx, -nz * ny, 1.0 - nz * nz
+    length = np.sqrt(ex * ex + ey * ey + ez * ez)
+    ex, ey, ez = ex / length, ey / length, ez / length
+    frame[2, 0], frame[2, 1], frame[2, 2] = nx, ny, nz
+    frame[0, 0], frame[0, 1], frame[0, 2] = ex, ey, ez
+    frame[1, 0] = ny * ez - nz * ey
+    frame[1, 1] = nz * ex - nx * ez
+    frame[1, 2] = nx * ey - ny * ex
     return np.sqrt((s2[0, 0] + s2[1, 1] + s2[2, 2]) / m)
 
 
 @njit(cache=True)
-def _finish(ata, atz, scale, out):
-    """Solve the fit and write K, H, k1, k2 of its Monge patch at the origin into ``out``."""
+def _finish(ata, atz, scale, out, coef):
+    """Solve the fit and write K, H, k1, k2 of its Monge patch at the origin into ``out``
+    (``coef``: a buffer of 6, so that no center allocates)."""
     for p in range(6):
         for q in range(p + 1, 6):
             ata[p, q] = ata[q, p]
-    coef = np.zeros(6)
     if not _solve_spd6(ata, atz, coef):
         out[:] = 0.0
         return
@@ -624,6 +664,7 @@ def _quadric_ball(
     axes = np.empty((3, 3))
     ata = np.empty((6, 6))
     atz = np.empty(6)
+    coef = np.zeros(6)
     for i in range(start, stop):
         px, py, pz = cx[i], cy[i], cz[i]
         radius = radii[i]
@@ -683,7 +724,7 @@ def _quadric_ball(
             for q in range(3):
                 axes[p, q] = frame[p, q] / scale
         _fit_sums(bx, by, bz, fit, axes, ata, atz)
-        _finish(ata, atz, scale, out[i])
+        _finish(ata, atz, scale, out[i], coef)
 
 
 def _orientation(points, faces, normals):
