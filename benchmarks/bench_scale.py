@@ -14,6 +14,13 @@ measurement runs in its own subprocess, so that its peak RSS is its own:
   from the worker at the end (the high-water mark over its life, so nothing is missed
   between samples).
 
+``--method`` picks the saliency on both sides: ``cch`` (the regional CCH, the default;
+single: :func:`cchsal.regional.regional_cch_saliency`) or ``cch-paper`` (single:
+``cch_saliency``). ``--cli`` instead times the whole command line, one process against
+the tiled engine, alternating (``cchsal saliency points.npy -o single.npy`` against
+``cchsal saliency points.npy -o tiled.npy --tiles auto --workers W``; the CLI's defaults:
+curvature computed, cluster start-up included).
+
 With ``--curvature auto`` both sides compute the default curvature too
 (``gaussian_curvature(points)`` untiled, the tiled per-tile equivalent), timed apart.
 Reported per N: ordered neighbor pairs (``H.sum()``), wall seconds per phase, peak RSS,
@@ -21,6 +28,7 @@ and the cost per pair-visit (two passes over the pairs, times the cores used).
 
     nice .venv/bin/python benchmarks/bench_scale.py --sizes 1000000 3000000 --single-sizes 1000000 3000000
     nice .venv/bin/python benchmarks/bench_scale.py --sizes 10000000 --single-sizes --radius-fraction 0.01
+    nice .venv/bin/python benchmarks/bench_scale.py --cli --sizes 1000000 --repeats 3
 """
 
 from __future__ import annotations
@@ -89,7 +97,7 @@ def radius_for(folder: Path, fraction: float) -> float:
     return fraction * float(np.linalg.norm(hi - lo))
 
 
-def run_single(folder: Path, radius: float, curvature_mode: str) -> dict:
+def run_single(folder: Path, radius: float, curvature_mode: str, method: str) -> dict:
     import numba
 
     from cchsal.cch import cch_saliency, partial_histogram
@@ -111,7 +119,12 @@ def run_single(folder: Path, radius: float, curvature_mode: str) -> dict:
     else:
         curvature = np.load(folder / "curvature.npy")
     t0, c0 = time.perf_counter(), cpu_seconds()
-    saliency = cch_saliency(points, curvature, radius=radius)
+    if method == "cch":
+        from cchsal.regional import regional_cch_saliency
+
+        saliency = regional_cch_saliency(points, curvature, radius=radius)
+    else:
+        saliency = cch_saliency(points, curvature, radius=radius)
     out["cch_s"] = time.perf_counter() - t0
     out["cch_cpu_s"] = cpu_seconds() - c0
     np.save(folder / "single_saliency.npy", saliency)
@@ -122,7 +135,7 @@ def run_single(folder: Path, radius: float, curvature_mode: str) -> dict:
     return out
 
 
-def run_tiled(folder: Path, radius: float, curvature_mode: str, workers: int, tiles) -> dict:
+def run_tiled(folder: Path, radius: float, curvature_mode: str, workers: int, tiles, method: str) -> dict:
     from cchsal.tiling import local_cluster, saliency_file
 
     t0 = time.perf_counter()
@@ -133,7 +146,7 @@ def run_tiled(folder: Path, radius: float, curvature_mode: str, workers: int, ti
     t0, c0 = time.perf_counter(), cpu_seconds()
     result = saliency_file(
         folder / "points.npy", folder / "tiled_saliency.npy", curvature=curvature, radius=radius,
-        tiles=tiles, scheduler=client, work_dir=folder,
+        tiles=tiles, scheduler=client, work_dir=folder, method=method,
     )
     wall = time.perf_counter() - t0
     driver_cpu = cpu_seconds() - c0
@@ -155,12 +168,12 @@ def child(argv) -> None:
         make_cloud(int(argv[2]), folder)
         print(json.dumps({}))
         return
-    radius, curvature_mode = float(argv[2]), argv[3]
+    radius, curvature_mode, method = float(argv[2]), argv[3], argv[-1]
     if kind == "single":
-        print(json.dumps(run_single(folder, radius, curvature_mode)))
+        print(json.dumps(run_single(folder, radius, curvature_mode, method)))
     else:
         tiles = argv[5] if argv[5] == "auto" else int(argv[5])
-        print(json.dumps(run_tiled(folder, radius, curvature_mode, int(argv[4]), tiles)))
+        print(json.dumps(run_tiled(folder, radius, curvature_mode, int(argv[4]), tiles, method)))
 
 
 def median_run(runs, key):
@@ -172,6 +185,49 @@ def spawn(*args) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def run_cli(folder: Path, *extra) -> float:
+    """Wall seconds of one ``cchsal saliency points.npy`` run (its own process, start-up included)."""
+    command = [sys.executable, "-m", "cchsal", "saliency", "points.npy", "--quiet", *map(str, extra)]
+    t0 = time.perf_counter()
+    subprocess.run(command, cwd=folder, check=True, capture_output=True, text=True)
+    return time.perf_counter() - t0
+
+
+def cli_main(args, base: Path) -> None:
+    """Whole CLI, single process against ``--tiles``, alternating; medians and their ratio."""
+    load = os.getloadavg()
+    print(
+        f"whole CLI, cores {len(os.sched_getaffinity(0))}, load average at start {load[0]:.1f} / {load[1]:.1f} / "
+        f"{load[2]:.1f}, --method {args.method}, --tiles {args.tiles} --workers {args.workers}",
+        flush=True,
+    )
+    rows = []
+    for n in args.sizes:
+        folder = base / f"n{n}"
+        folder.mkdir()
+        spawn("make", folder, n)
+        (folder / "curvature.npy").unlink()
+        method = ["--method", args.method]
+        run_cli(folder, "-o", "warm.npy", *method)  # numba's cache loaded once, outside the clock
+        singles, tileds = [], []
+        for _ in range(args.repeats):
+            singles.append(run_cli(folder, "-o", "single.npy", *method))
+            tileds.append(run_cli(folder, "-o", "tiled.npy", *method, "--tiles", args.tiles, "--workers", args.workers))
+            print(f"N = {n:,}: single {singles[-1]:.1f} s, tiled {tileds[-1]:.1f} s, load {os.getloadavg()[0]:.1f}", flush=True)
+        a, b = np.load(folder / "single.npy"), np.load(folder / "tiled.npy")
+        worst = float(np.max(np.abs(a - b) / np.maximum(np.abs(a), np.finfo(float).tiny)))
+        rows.append((n, float(np.median(singles)), float(np.median(tileds)), worst, singles, tileds))
+        for name in folder.iterdir():
+            name.unlink()
+    print(f"\nmedian of {args.repeats} alternating run(s) each")
+    print("\n| N | single CLI s | tiled CLI s | tiled / single | max relative S difference | all runs (single / tiled) |")
+    print("|" + "---|" * 6)
+    for n, single, tiled, worst, singles, tileds in rows:
+        runs = ", ".join(f"{s:.1f} / {t:.1f}" for s, t in zip(singles, tileds))
+        print(f"| {n:,} | {single:.1f} | {tiled:.1f} | {tiled / single:.2f} | {worst:.2g} | {runs} |")
+    print(f"\nload average at end {os.getloadavg()[0]:.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1_000_000, 3_000_000])
@@ -181,6 +237,8 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--tiles", default="auto")
     parser.add_argument("--repeats", type=int, default=1, help="alternating single/tiled runs per size (median kept)")
+    parser.add_argument("--method", choices=["cch", "cch-paper"], default="cch")
+    parser.add_argument("--cli", action="store_true", help="time the whole command line instead (see above)")
     parser.add_argument("--work", type=Path, default=None, help="folder for the clouds and tiles (default: a temp dir)")
     parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -188,6 +246,9 @@ def main() -> None:
         child(args.child)
         return
     base = Path(tempfile.mkdtemp(prefix="cchsal-bench-", dir=args.work))
+    if args.cli:
+        cli_main(args, base)
+        return
     cores = len(os.sched_getaffinity(0))
     load = os.getloadavg()
     print(
@@ -207,9 +268,9 @@ def main() -> None:
         singles, tileds = [], []
         for _ in range(args.repeats):  # alternated, so that both see the same load on average
             if n in args.single_sizes:
-                singles.append(spawn("single", folder, radius, args.curvature))
+                singles.append(spawn("single", folder, radius, args.curvature, args.method))
                 print("single:", json.dumps(singles[-1]), flush=True)
-            tileds.append(spawn("tiled", folder, radius, args.curvature, args.workers, args.tiles))
+            tileds.append(spawn("tiled", folder, radius, args.curvature, args.workers, args.tiles, args.method))
             print("tiled:", json.dumps(tileds[-1]), flush=True)
         if singles:
             a = np.load(folder / "single_saliency.npy", mmap_mode="r")

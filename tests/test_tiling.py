@@ -74,16 +74,30 @@ def test_grid_split_has_empty_tiles(cloud):
     assert_same(result, histogram, saliency)
 
 
-def test_balanced_split_evens_the_counts(cloud, tmp_path):
+def test_balanced_split_evens_the_pair_counts(cloud, tmp_path):
+    from scipy.spatial import cKDTree
+
+    from cchsal.tiling.layout import pair_weights
+
     points = cloud[0]
+    # the truth: every point's neighbor count in the whole cloud (what its pairs cost)
+    pairs = cKDTree(points).query_ball_point(points, RADIUS, return_length=True)
     source = tiling.PointSource(points)
     scan = engine._scan(source, None, 20_000, None)
-    core = {}
-    for split in ("balanced", "grid"):
-        layout = plan_layout(4, len(points), 1, scan.lo, scan.hi, scan.sample, RADIUS, split)
-        (tmp_path / split).mkdir()
-        core[split] = tasks.write_tiles(source, layout, str(tmp_path / split), 20_000)[:, 0]
-    assert core["balanced"].max() < 1.05 * len(points) / 4 < core["grid"].max()
+    sample, weights = pair_weights(scan.sample, RADIUS)
+    assert len(sample) == len(points) and np.array_equal(weights, pairs)  # 50k points: the sample is the cloud
+    load = {}
+    for split, w in (("balanced", weights), ("points", None), ("grid", None)):
+        layout = plan_layout(4, len(points), 1, scan.lo, scan.hi, sample, RADIUS, "grid" if split == "grid" else "balanced", w)
+        owner = layout.core_tiles(points)
+        load[split] = np.bincount(owner, weights=pairs, minlength=4)
+        if split == "points":
+            assert np.bincount(owner, minlength=4).max() < 1.05 * len(points) / 4  # equal point counts
+    mean = pairs.sum() / 4
+    assert load["balanced"].max() < 1.1 * mean < load["points"].max() < load["grid"].max()
+    # a larger sample is strided down to at most 50k points: here one copy of each point
+    sub, sub_weights = pair_weights(np.repeat(points, 3, axis=0), RADIUS)
+    assert np.array_equal(sub, points) and np.array_equal(sub_weights, pairs)
 
 
 def test_clipped_quantization_exact_percentiles(cloud):

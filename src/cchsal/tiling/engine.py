@@ -44,8 +44,8 @@ from cchsal.defaults import CLIP_PERCENTILES, RADIUS_FRACTION, SPREAD_FRACTION
 from cchsal.regional import pair_information
 from cchsal.smooth import SMOOTH_CUTOFF
 from cchsal.errors import InputError
-from cchsal.tiling.executors import DaskExecutor, make_executor
-from cchsal.tiling.layout import MARGIN, SPLITS, plan_layout
+from cchsal.tiling.executors import DaskExecutor, StartingExecutor
+from cchsal.tiling.layout import MARGIN, SPLITS, pair_weights, plan_layout
 from cchsal.tiling.selection import ValueReader, chunk_ranges, percentiles_by_selection
 from cchsal.tiling.sources import CHUNK_POINTS, CurvatureValues, open_source
 from cchsal.tiling.cross import kept_counts
@@ -264,7 +264,8 @@ def tiled_cch(
         Number of tiles. ``"auto"``: at most about :data:`TILE_TARGET_POINTS` core points
         per tile, at least one tile per worker, and a multiple of the number of workers.
     split : {"balanced", "grid"}
-        ``"balanced"``: slabs and tiles at quantiles of a sample (equal point counts);
+        ``"balanced"``: slabs and tiles at weighted quantiles of a sample, each point
+        weighing its neighbor count (about equal pair counts, the tasks' cost);
         ``"grid"``: equal extents over the bounding box. Both along the two longest axes.
     scheduler : None, "sync", str or distributed.Client
         None: start a ``LocalCluster`` of ``n_workers`` single-threaded worker processes
@@ -355,8 +356,10 @@ def tiled_cch(
         work = tempfile.mkdtemp(prefix="cchsal-tiles-", dir=None if work_dir is None else os.fspath(work_dir))
     except OSError as exc:
         raise InputError(f"{work_dir or tempfile.gettempdir()}: cannot create the tile folder ({exc.strerror})") from exc
-    executor = None
+    executor = starting = None
     try:
+        # a local cluster starts in the background while the driver scans and tiles
+        starting = StartingExecutor(scheduler, n_workers, progress)
         curvature_path = os.path.join(work, "curvature.npy")
         information_path = os.path.join(work, "information.npy")
         curvature_all = np.lib.format.open_memmap(curvature_path, mode="w+", dtype=np.float64, shape=(n,))
@@ -388,16 +391,20 @@ def tiled_cch(
                 refit_neighbors = size
         timings["scan"] = time.perf_counter() - started
 
-        executor = make_executor(scheduler, n_workers, progress)
-        if isinstance(executor, DaskExecutor) and executor.startup:
-            timings["cluster_start"] = executor.startup
-
         t0 = time.perf_counter()
         scale = float(np.max(np.abs(np.concatenate([lo, hi]))))
         halo = halo_width * (1.0 + MARGIN) + 8.0 * np.spacing(max(scale, 1.0))
-        layout = plan_layout(tiles, n, executor.n_workers, lo, hi, scan.sample, halo, split)
+        sample, weights = scan.sample, None
+        if split == "balanced":  # equal pair counts (what a tile's tasks cost), from a sample
+            sample, weights = pair_weights(scan.sample, radius)
+        layout = plan_layout(tiles, n, starting.n_workers, lo, hi, sample, halo, split, weights)
         tile_points = write_tiles(src, layout, work, chunk_size)
         timings["tile"] = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        executor = starting.get()
+        if isinstance(executor, DaskExecutor) and executor.startup:
+            timings["cluster_start"] = executor.startup  # overlapped with scan and tile
+            timings["cluster_wait"] = time.perf_counter() - t0
 
         def task(tile, **extra):
             return TileTask(
@@ -504,8 +511,8 @@ def tiled_cch(
             n_workers=executor.n_workers,
         )
     finally:
-        if executor is not None:
-            executor.close()
+        if starting is not None:
+            starting.close()
         shutil.rmtree(work, ignore_errors=True)
 
 

@@ -14,6 +14,7 @@ import logging
 import os
 import re
 import struct
+import threading
 import time
 
 import numba
@@ -21,7 +22,7 @@ import numpy as np
 
 import cchsal._optional as extras
 from cchsal._validate import positive_int
-from cchsal.cch import partial_histogram, partial_saliency_sums, self_histogram, self_saliency_sums
+from cchsal.cch import partial_histogram, self_histogram, self_saliency_sums
 from cchsal.curvature import gaussian_curvature
 from cchsal.errors import InputError
 from cchsal.neighbors import build_grid, neighbor_counts
@@ -225,7 +226,6 @@ def _warm_up():
     histogram = self_histogram(grid, bins, 1)
     self_saliency_sums(grid, bins, histogram)
     partial_histogram(points, bins, grid, bins, 1)
-    partial_saliency_sums(points, bins, grid, bins, histogram)
     cross_saliency_sums(points, bins, grid, bins, kept_counts(histogram))
     cooccurrence_sum(points, bins, np.ones((1, 1)), 0.5, mean=True, grid=grid, centers=np.arange(8))
     gaussian_smooth(points, np.ones(64), 0.25, grid=grid, centers=np.arange(8))
@@ -316,13 +316,71 @@ def make_executor(scheduler, n_workers, progress):
                 f"distributed.Client; got {type(scheduler).__name__}"
             )
     if n_workers is not None:
-        n_workers = positive_int(n_workers, "n_workers")
         if scheduler is not None:
+            positive_int(n_workers, "n_workers")
             raise ValueError("n_workers sizes the local cluster; with a scheduler the cluster has its own workers")
-        most = MAX_WORKERS_PER_CORE * _cores()
-        if n_workers > most:
-            raise ValueError(
-                f"n_workers={n_workers} local worker processes on {_cores()} core(s): at most {most}; each worker "
-                "computes whole tiles with every thread it has, so more processes only compete for the cores"
-            )
+        _check_local_workers(n_workers)
     return DaskExecutor(scheduler, n_workers, progress)
+
+
+def _check_local_workers(n_workers) -> int:
+    n_workers = positive_int(n_workers, "n_workers")
+    most = MAX_WORKERS_PER_CORE * _cores()
+    if n_workers > most:
+        raise ValueError(
+            f"n_workers={n_workers} local worker processes on {_cores()} core(s): at most {most}; each worker "
+            "computes whole tiles with every thread it has, so more processes only compete for the cores"
+        )
+    return n_workers
+
+
+class StartingExecutor:
+    """An executor being made: :func:`make_executor` in a background thread for a local cluster.
+
+    A ``LocalCluster`` takes seconds to start (worker processes, imports, the numba cache);
+    the driver scans and tiles the source meanwhile. Errors are raised by :meth:`get`.
+
+    Attributes
+    ----------
+    n_workers : int
+        The workers the executor will have (known before it is up for a local cluster).
+    """
+
+    def __init__(self, scheduler, n_workers, progress):
+        self._executor = None
+        self._error = None
+        self._thread = None
+        if scheduler is None:
+            extras.require("distributed", "Tiled saliency on a Dask cluster")
+            extras.require("dask", "Tiled saliency on a Dask cluster")
+            if n_workers is not None:
+                _check_local_workers(n_workers)
+            self.n_workers = int(n_workers or _cores())
+            self._thread = threading.Thread(
+                target=self._start, args=(scheduler, n_workers, progress), name="cchsal-cluster-start", daemon=True
+            )
+            self._thread.start()
+        else:
+            self._executor = make_executor(scheduler, n_workers, progress)
+            self.n_workers = self._executor.n_workers
+
+    def _start(self, scheduler, n_workers, progress):
+        try:
+            self._executor = make_executor(scheduler, n_workers, progress)
+        except BaseException as exc:  # noqa: BLE001 -- raised again in the caller's thread by get()
+            self._error = exc
+
+    def get(self):
+        """The executor, once it is up (raises what its start raised)."""
+        if self._thread is not None:
+            self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._executor
+
+    def close(self):
+        """Close the executor (waiting for its start to end first)."""
+        if self._thread is not None:
+            self._thread.join()
+        if self._executor is not None:
+            self._executor.close()

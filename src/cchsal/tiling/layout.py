@@ -3,8 +3,10 @@
 A :class:`TileLayout` cuts space into ``nx`` slabs along the cloud's longest axis and
 each slab into ``ny`` tiles along the second longest; :meth:`TileLayout.assign` sends
 every point to its own (core) tile and to the halo of every other tile within the halo
-width. :func:`plan_layout` places the cuts: at quantiles of a sample (``"balanced"``,
-equal point counts) or evenly over the bounding box (``"grid"``).
+width. :func:`plan_layout` places the cuts: at weighted quantiles of a sample
+(``"balanced"``: each sample point weighs its neighbor count, :func:`pair_weights`, so
+that tiles hold about equal numbers of pairs, which is what their tasks cost) or evenly
+over the bounding box (``"grid"``).
 """
 
 from __future__ import annotations
@@ -14,12 +16,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cchsal.neighbors import neighbor_counts
+
 #: With ``tiles="auto"``, at most about this many core points per tile. A task then holds
 #: some 250 bytes per tile point (coordinates, grid, bins, kernel buffers) plus the k x k
 #: histograms: about 0.6-0.8 GB with its halo, well inside 2 GB per worker.
 TILE_TARGET_POINTS = 2_000_000
 #: How :func:`plan_layout` places the cuts.
 SPLITS = ("balanced", "grid")
+#: Points of the sample whose neighbor counts weigh the "balanced" cuts.
+WEIGHT_SAMPLE_POINTS = 50_000
 #: Relative margin added to every halo and band width: a superset of the needed points is
 #: harmless (only core points are centers), a missing one is not.
 MARGIN = 1e-6
@@ -108,7 +114,46 @@ def _factor_pair(n_tiles, extent_u, extent_v):
     return best[1], best[2]
 
 
-def plan_layout(tiles, n, n_workers, lo, hi, sample, halo, split) -> TileLayout:
+def pair_weights(sample, radius):
+    """An even sub-sample of ``sample`` and each of its points' neighbor count within ``radius`` in it.
+
+    The count is proportional to the point's neighbor count in the cloud (the density of the
+    sub-sample times the ball), and a tile's tasks cost about the sum of its points'
+    counts: the pairs they visit.
+
+    Parameters
+    ----------
+    sample : (m, 3) float
+        An even sample of the cloud.
+    radius : float
+        Ball radius of the pairs.
+
+    Returns
+    -------
+    points : (s, 3) float
+        At most about :data:`WEIGHT_SAMPLE_POINTS` of the sample, evenly strided.
+    weights : (s,) float64
+        Their neighbor counts within the sub-sample (each point counts itself: >= 1).
+    """
+    stride = max(1, math.ceil(len(sample) / WEIGHT_SAMPLE_POINTS))
+    points = np.ascontiguousarray(sample[::stride])
+    if len(points) == 0:
+        return points, np.zeros(0)
+    return points, neighbor_counts(points, radius).astype(np.float64)
+
+
+def _cuts(values, weights, parts):
+    """``parts - 1`` cuts of ``values`` into parts of equal weight (equal counts without weights)."""
+    fractions = np.arange(1, parts) / parts
+    if weights is None:
+        return np.quantile(values, fractions)
+    order = np.argsort(values, kind="stable")
+    cumulative = np.cumsum(weights[order])
+    at = np.searchsorted(cumulative, fractions * cumulative[-1], side="left")
+    return values[order][np.minimum(at, len(values) - 1)]
+
+
+def plan_layout(tiles, n, n_workers, lo, hi, sample, halo, split, weights=None) -> TileLayout:
     """Cut the bounding box ``[lo, hi]`` into tiles along its two longest axes.
 
     Parameters
@@ -126,6 +171,9 @@ def plan_layout(tiles, n, n_workers, lo, hi, sample, halo, split) -> TileLayout:
     halo : float
         Width of every tile's halo.
     split : {"balanced", "grid"}
+    weights : (m,) float, optional
+        Weight of each sample point for the "balanced" cuts (:func:`pair_weights`);
+        default equal weights (equal point counts).
 
     Returns
     -------
@@ -149,16 +197,17 @@ def plan_layout(tiles, n, n_workers, lo, hi, sample, halo, split) -> TileLayout:
     if split == "grid":
         x_cuts = lo[a0] + extent[a0] * np.arange(1, nx) / nx
     else:
-        x_cuts = np.quantile(u, np.arange(1, nx) / nx) if len(u) else np.zeros(nx - 1)
+        x_cuts = _cuts(u, weights, nx) if len(u) else np.zeros(nx - 1)
     x_cuts = np.asarray(x_cuts, dtype=np.float64)
     y_cuts = np.empty((nx, ny - 1))
     slab = np.searchsorted(x_cuts, u, side="right")
     for i in range(nx):
-        vi = v[slab == i]
+        rows = slab == i
+        vi = v[rows]
         if split == "grid" or vi.size == 0:
             y_cuts[i] = lo[a1] + extent[a1] * np.arange(1, ny) / ny
         else:
-            y_cuts[i] = np.quantile(vi, np.arange(1, ny) / ny)
+            y_cuts[i] = _cuts(vi, None if weights is None else weights[rows], ny)
     return TileLayout(axes=(a0, a1), x_cuts=x_cuts, y_cuts=y_cuts, halo=halo)
 
 
