@@ -453,14 +453,38 @@ def test_bins_and_samples_beyond_memory(capsys, tmp_path):
     assert "samples=1,000,000,000 would need" in capsys.readouterr().err
 
 
-@pytest.mark.slow
-@pytest.mark.parametrize("signame, code", [("SIGTERM", 143), ("SIGINT", 130)])
-def test_a_signal_during_a_tiled_run_leaves_nothing_behind(tmp_path, signame, code):
-    """Tile folder, .part output and Dask cluster cleaned up; no asyncio or Dask tracebacks."""
+def _tagged_processes(tag):
+    """Live processes whose environment carries ``CCHSAL_TEST_RUN=tag`` (a run's children,
+    orphaned or not), after a grace period for those already exiting."""
+    import time
+
+    psutil = pytest.importorskip("psutil")
+
+    def alive():
+        found = []
+        for process in psutil.process_iter(["pid", "cmdline", "status"]):
+            try:
+                if process.info["status"] != psutil.STATUS_ZOMBIE and process.environ().get("CCHSAL_TEST_RUN") == tag:
+                    found.append((process.info["pid"], " ".join(process.info["cmdline"] or [])[:120]))
+            except (psutil.Error, OSError):
+                continue
+        return found
+
+    deadline = time.monotonic() + 15
+    while (left := alive()) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    return left
+
+
+def _interrupted_tiled_run(tmp_path, signame, *, script=None, ready=None):
+    """Run the tiled CLI on a 60k cloud in ``tmp_path``, send ``signame`` once ``ready``
+    (lines the script prints) or once the tile folder exists; ``(returncode, stderr, leftover processes)``."""
+    import os
     import signal
     import subprocess
     import sys
     import time
+    import uuid
 
     pytest.importorskip("distributed")
     from cchsal.synthetic import bumpy_sphere_cloud
@@ -469,25 +493,121 @@ def test_a_signal_during_a_tiled_run_leaves_nothing_behind(tmp_path, signame, co
     np.save(tmp_path / "cloud.npy", points[0] if isinstance(points, tuple) else points)
     work = tmp_path / "work"
     work.mkdir()
+    tag = uuid.uuid4().hex
+    command = [sys.executable, "-c", script] if script else [sys.executable, "-m", "cchsal"]
     process = subprocess.Popen(
-        [sys.executable, "-m", "cchsal", "saliency", "cloud.npy", "-o", "out.npy", "--tiles", "2",
-         "--workers", "2", "--work-dir", "work"],
+        [*command, "saliency", "cloud.npy", "-o", "out.npy", "--tiles", "2", "--workers", "2", "--work-dir", "work"],
         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "CCHSAL_TEST_RUN": tag},
     )  # fmt: skip
     try:
-        deadline = time.monotonic() + 120
-        while not any(work.iterdir()) and time.monotonic() < deadline and process.poll() is None:
-            time.sleep(0.05)
+        if ready:
+            waiting = set(ready)
+            while waiting:
+                line = process.stdout.readline()
+                assert line, "the run ended before it could be interrupted"
+                waiting.discard(line.strip())
+        else:
+            deadline = time.monotonic() + 120
+            while not any(work.iterdir()) and time.monotonic() < deadline and process.poll() is None:
+                time.sleep(0.05)
+            time.sleep(0.5)
         assert process.poll() is None, "the run ended before it could be interrupted"
-        time.sleep(0.5)
         process.send_signal(getattr(signal, signame))
         _, stderr = process.communicate(timeout=120)
     finally:
         process.kill()
-    assert process.returncode == code, stderr
+    return process.returncode, stderr, _tagged_processes(tag)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signame, code", [("SIGTERM", 143), ("SIGINT", 130)])
+def test_a_signal_during_a_tiled_run_leaves_nothing_behind(tmp_path, signame, code):
+    """Tile folder, .part output and Dask cluster cleaned up; no asyncio or Dask tracebacks."""
+    returncode, stderr, left = _interrupted_tiled_run(tmp_path, signame)
+    assert returncode == code, stderr
     assert "Traceback" not in stderr and "never retrieved" not in stderr, stderr
-    assert list(work.iterdir()) == []
+    assert list((tmp_path / "work").iterdir()) == []
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cloud.npy", "work"]
+    assert left == []  # no worker, nanny or helper process outlives the run
+
+
+# The local cluster starts in a background thread while the driver scans and tiles; the
+# driver then waits for it. Here the start is held up (before its workers exist, or once
+# they are up and warmed), and the signal arrives while the driver waits.
+_SLOW_CLUSTER_START = """
+import os, sys, time
+import cchsal.cli
+from cchsal.tiling import executors
+
+real_local_cluster, real_get = executors.local_cluster, executors.StartingExecutor.get
+
+def slow_local_cluster(*args, **kwargs):
+    if os.environ["HOLD"] == "before":
+        time.sleep(3)
+    made = real_local_cluster(*args, **kwargs)
+    print("workers up", flush=True)
+    if os.environ["HOLD"] == "after":
+        time.sleep(3)
+    return made
+
+def get(self):
+    print("waiting", flush=True)
+    return real_get(self)
+
+executors.local_cluster, executors.StartingExecutor.get = slow_local_cluster, get
+if __name__ == "__main__":
+    sys.exit(cchsal.cli.main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("signame, code, hold", [("SIGTERM", 143, "before"), ("SIGINT", 130, "after")])
+def test_a_signal_during_the_cluster_start_leaves_nothing_behind(tmp_path, monkeypatch, signame, code, hold):
+    monkeypatch.setenv("HOLD", hold)
+    ready = {"waiting"} if hold == "before" else {"waiting", "workers up"}
+    returncode, stderr, left = _interrupted_tiled_run(tmp_path, signame, script=_SLOW_CLUSTER_START, ready=ready)
+    assert returncode == code, stderr
+    assert "Traceback" not in stderr and "never retrieved" not in stderr, stderr
+    assert list((tmp_path / "work").iterdir()) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cloud.npy", "work"]
+    assert left == []
+
+
+_INTERRUPT_IN_A_GC_CALLBACK = """
+import gc, os, signal, sys, time
+from cchsal._signals import exit_code, terminate_like_interrupt
+
+sent = []
+
+def callback(phase, info):  # as Dask's scheduler installs one (distributed.gc)
+    if phase == "start" and not sent:
+        sent.append(signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGTERM)  # the handler runs here: Python can only report its exception
+
+try:
+    with terminate_like_interrupt():
+        gc.callbacks.append(callback)
+        gc.collect(0)  # the youngest generation: quick, before the signal comes again
+        gc.callbacks.remove(callback)
+        print("collected", flush=True)  # the interrupt did not come out of gc.collect()
+        time.sleep(20)
+except KeyboardInterrupt as interrupt:
+    sys.exit(exit_code(interrupt))
+"""
+
+
+def test_an_interrupt_swallowed_by_a_gc_callback_is_delivered_again():
+    import subprocess
+    import sys
+    import time
+
+    started = time.monotonic()
+    done = subprocess.run([sys.executable, "-c", _INTERRUPT_IN_A_GC_CALLBACK], capture_output=True, text=True, timeout=60)
+    assert done.stdout.strip() == "collected", done.stderr  # the first raise was swallowed
+    assert done.returncode == 143, done.stderr
+    assert time.monotonic() - started < 15  # not after the 20 s sleep
+    assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr
 
 
 @pytest.mark.parametrize("damage", ["cut", "overwrite"])

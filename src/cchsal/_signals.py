@@ -6,11 +6,17 @@ time limit) and SIGHUP (a closed terminal) would kill the process on the spot an
 ``.NAME.<hex>.tmp`` files and tile folders behind. :func:`terminate_like_interrupt` installs
 handlers that raise :class:`Terminated`, a ``KeyboardInterrupt``, so the same cleanup runs;
 the CLI then exits with the conventional ``128 + signal number``.
+
+A handler runs in the main thread at the next bytecode, wherever that is: inside a
+garbage-collector callback (Dask's scheduler installs one) or a ``__del__``, Python can
+only report the exception as "unraisable" and carries on. Such an interrupt is not lost:
+the unraisable hook sends the signal again, to be handled once that code has returned.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
 import threading
 
@@ -46,8 +52,25 @@ def _raise(signum, frame):
     raise Terminated(signum)
 
 
+#: Seconds before an interrupt that Python could not raise is sent again.
+REDELIVERY_DELAY = 0.02
+
+
 def _ignore(unraisable):
-    """After an interrupt: exceptions during interpreter shutdown are not reported."""
+    """After an interrupt: exceptions during interpreter shutdown are not reported; the
+    interrupt itself, if swallowed, is sent again (from a timer thread, so that the handler
+    runs after the callback or finalizer has returned, not in this hook)."""
+    interrupt = unraisable.exc_value
+    if isinstance(interrupt, Terminated) and signal.getsignal(interrupt.signum) is _raise:
+        timer = threading.Timer(REDELIVERY_DELAY, _send_again, (interrupt.signum,))
+        timer.daemon = True
+        with contextlib.suppress(RuntimeError):  # no new threads at interpreter shutdown
+            timer.start()
+
+
+def _send_again(signum):
+    if signal.getsignal(signum) is _raise:  # still inside terminate_like_interrupt
+        os.kill(os.getpid(), signum)
 
 
 @contextlib.contextmanager

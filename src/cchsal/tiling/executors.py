@@ -88,13 +88,16 @@ class SyncExecutor:
 class DaskExecutor:
     """Tasks on a Dask cluster; small results gathered, histograms summed in a tree.
 
+    ``cancelled`` (a ``threading.Event``, for a local cluster started in the background):
+    once set, the start ends as soon as the cluster exists, for :meth:`close` to close it.
+
     Raises
     ------
     ImportError
         Dask (the ``[dask]`` extra) is not installed.
     """
 
-    def __init__(self, scheduler, n_workers, progress):
+    def __init__(self, scheduler, n_workers, progress, *, cancelled=None):
         distributed = extras.require("distributed", "Tiled saliency on a Dask cluster")
         extras.require("dask", "Tiled saliency on a Dask cluster")
         self._progress = distributed.progress if progress else None
@@ -112,11 +115,17 @@ class DaskExecutor:
             except (OSError, TimeoutError) as exc:
                 raise InputError(f"scheduler {scheduler}: no Dask handshake ({exc})") from None
         else:
-            self._cluster, self.client = local_cluster(n_workers)
-        self.client.wait_for_workers(1)
-        self.startup = time.perf_counter() - started
-        self.threads = self._threads_by_worker()
-        self.n_workers = len(self.threads)
+            self._cluster, self.client = local_cluster(n_workers, cancelled=cancelled)
+            if cancelled is not None and cancelled.is_set():
+                return  # the run was interrupted while the cluster started: only close() follows
+        try:
+            self.client.wait_for_workers(1)
+            self.startup = time.perf_counter() - started
+            self.threads = self._threads_by_worker()
+            self.n_workers = len(self.threads)
+        except BaseException:
+            self.close()
+            raise
 
     def _threads_by_worker(self):
         """Numba threads per worker: the host's cores over the task threads on that host."""
@@ -192,13 +201,15 @@ def _cores():
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
-def local_cluster(n_workers=None):
+def local_cluster(n_workers=None, *, cancelled=None):
     """A ``LocalCluster`` for the tiles and its client: ``(cluster, client)``.
 
     One task thread per worker process (default: one worker per core), so that numba owns
     the threads of its worker. The numba kernels hold the GIL for as long as a tile
     takes, which starves a worker's heartbeat: the scheduler's time-out for silent workers
     is lifted, and the workers' statistical profiler (a sampling thread) is off.
+    The workers load the numba kernels before the first task, unless ``cancelled`` (a
+    ``threading.Event``) is set by then.
     """
     dask = extras.require("dask", "Tiled saliency on a Dask cluster")
     distributed = extras.require("distributed", "Tiled saliency on a Dask cluster")
@@ -208,13 +219,25 @@ def local_cluster(n_workers=None):
             # ":0", not None: None still serves HTTP on port 8787, and a second cchsal run
             # (or any Dask cluster) on the machine makes that fail
             n_workers=n_workers or _cores(), threads_per_worker=1, processes=True, dashboard_address=":0",
-            # the workers' own warnings are shutdown chatter ("ended with CancelledError") when
-            # a run is interrupted; what goes wrong in a task reaches the client as an error
-            silence_logs=logging.ERROR,
+            # the workers' own warnings and errors are shutdown chatter ("ended with
+            # CancelledError", "Failed to communicate with scheduler during heartbeat" and its
+            # traceback) when a run is interrupted; what goes wrong in a task reaches the
+            # client as an error
+            silence_logs=logging.CRITICAL,
         )
-        client = distributed.Client(cluster)
-    # load the cached numba kernels in every worker now, not in the first pass
-    client.run(_warm_up)
+        try:
+            client = distributed.Client(cluster)
+        except BaseException:
+            cluster.close()
+            raise
+    try:
+        if cancelled is None or not cancelled.is_set():
+            # load the cached numba kernels in every worker now, not in the first pass
+            client.run(_warm_up)
+    except BaseException:
+        client.close()
+        cluster.close()
+        raise
     return cluster, client
 
 
@@ -340,16 +363,25 @@ class StartingExecutor:
     A ``LocalCluster`` takes seconds to start (worker processes, imports, the numba cache);
     the driver scans and tiles the source meanwhile. Errors are raised by :meth:`get`.
 
+    The driver waits for the start in short slices, so that a signal (Ctrl-C, SIGTERM) is
+    handled at once (Python runs its handlers in the main thread, between bytecodes);
+    :meth:`close` then lets the start skip what is left of it (the workers' warm-up) and
+    closes what it made, so that no worker process outlives the run.
+
     Attributes
     ----------
     n_workers : int
         The workers the executor will have (known before it is up for a local cluster).
     """
 
+    #: Seconds between the driver's checks while it waits for the start.
+    POLL = 0.1
+
     def __init__(self, scheduler, n_workers, progress):
         self._executor = None
         self._error = None
         self._thread = None
+        self._cancelled = threading.Event()
         if scheduler is None:
             extras.require("distributed", "Tiled saliency on a Dask cluster")
             extras.require("dask", "Tiled saliency on a Dask cluster")
@@ -357,30 +389,35 @@ class StartingExecutor:
                 _check_local_workers(n_workers)
             self.n_workers = int(n_workers or _cores())
             self._thread = threading.Thread(
-                target=self._start, args=(scheduler, n_workers, progress), name="cchsal-cluster-start", daemon=True
+                target=self._start, args=(n_workers, progress), name="cchsal-cluster-start", daemon=True
             )
             self._thread.start()
         else:
             self._executor = make_executor(scheduler, n_workers, progress)
             self.n_workers = self._executor.n_workers
 
-    def _start(self, scheduler, n_workers, progress):
+    def _start(self, n_workers, progress):
         try:
-            self._executor = make_executor(scheduler, n_workers, progress)
+            self._executor = DaskExecutor(None, n_workers, progress, cancelled=self._cancelled)
         except BaseException as exc:  # noqa: BLE001 -- raised again in the caller's thread by get()
             self._error = exc
+
+    def _join(self):
+        while self._thread.is_alive():
+            self._thread.join(self.POLL)
 
     def get(self):
         """The executor, once it is up (raises what its start raised)."""
         if self._thread is not None:
-            self._thread.join()
+            self._join()
         if self._error is not None:
             raise self._error
         return self._executor
 
     def close(self):
-        """Close the executor (waiting for its start to end first)."""
+        """Close the executor; a start still running is cut short, waited for, and closed."""
         if self._thread is not None:
-            self._thread.join()
+            self._cancelled.set()
+            self._join()
         if self._executor is not None:
             self._executor.close()
