@@ -1,7 +1,8 @@
 """Saliency-weighted QEM against plain QEM: overall Metro error and error at the salient vertices.
 
-For each model, target face count and weighting, two ratios to plain QEM (``weights=None``)
-measured in the same run:
+For each model, target face count and weighting, two ratios to plain QEM (``weights=None``
+with ``cchsal simplify``'s ``max_normal_turn``, :data:`cchsal.defaults.MAX_NORMAL_TURN_CLI`:
+``cchsal simplify --weights none``) measured in the same run:
 
 * *overall*: the Metro mean (``cchsal.distance.metro``, both directions, area-weighted face
   samples; the average of the two one-way means) of the weighted result over plain QEM's;
@@ -12,7 +13,9 @@ measured in the same run:
 The goal (issue 12): overall <= 1.15 and salient <= 0.85 on every model with the defaults.
 Weightings (all from the default saliency S unless named):
 
-* ``paper``: eq. 7 as written (``saliency_weights(S, mode="paper")``);
+* ``paper``: eq. 7 as written (``saliency_weights(S, mode="paper")``), with the paper's
+  90-degree flip test (``--weight-mode paper``); every other weighting of ours uses the CLI's
+  ``max_normal_turn``;
 * ``normalized``: eq. 7 on S / mean(S), floored at 1 (the default before this benchmark);
 * ``previous-cli``: what ``cchsal simplify`` did before: ``normalized`` weights from an
   angle-defect, clipped CCH saliency;
@@ -23,6 +26,8 @@ Weightings (all from the default saliency S unless named):
   default before the regional saliency);
 * ``rank-order``: the same weights with ``placement="plain", hold=0`` (collapse order only,
   no tie-break);
+* ``plain-flip``: plain QEM with the 90-degree flip test only (``max_normal_turn=90``, the
+  library's default and the paper's QEM);
 * ``meshlab`` and ``meshlab-weighted``: MeshLab's quadric edge collapse without and with
   ``qualityweight=True``, the quality being the ``rank`` weights (MeshLab maps quality q
   to ``1 + 99 ((q - min) / (max - min))**2`` itself); ratios to OUR plain QEM.
@@ -37,9 +42,10 @@ BRACKET_EDGE (irregular triangles and slivers, as in a CAD export); ``toy``, a c
 body, head, ears, arms, feet, nose, Taubin-smoothed and remeshed, about 7,100 vertices);
 ``bunny-fine``, the bunny Loop-subdivided once with noise of 2e-4 of the diagonal
 (139,122 vertices, a stand-in for a dense scan). ``--sweep`` adds rank caps and starts at
-1000 faces and hold values at 1000 and 2000 faces; ``--renders DIR`` writes close-ups of
+1000 faces and hold values at 1000 and 2000 faces; ``--turn-sweep`` runs plain QEM and the
+rank default at each ``max_normal_turn`` of TURN_SWEEP; ``--renders DIR`` writes close-ups of
 each model's most salient region at 1000 faces (original, plain QEM, rank, MeshLab
-weighted).
+weighted), cropped to the faces near it and seen along its mean normal.
 
     .venv/bin/python benchmarks/bench_simplify_detail.py --write docs/bench-simplify-detail.md \\
         --renders docs/results-simplification --sweep
@@ -402,8 +408,9 @@ def turn_markdown(turn_rows):
 # --------------------------------------------------------------------------- renders
 
 
-def salient_frame(model, fraction=0.08):
-    """Original vertices around the densest cluster of the most salient vertices."""
+def salient_region(model, fraction=0.08):
+    """Center and radius of the densest cluster of the most salient vertices, and the
+    original vertices within that radius (the frame every panel of the row shares)."""
     from scipy.spatial import cKDTree
 
     top_points = model.points[model.top]
@@ -412,10 +419,45 @@ def salient_frame(model, fraction=0.08):
     counts = np.array([len(n) for n in tree.query_ball_point(top_points, radius)])
     center = top_points[np.argmax(counts)]
     around = np.linalg.norm(model.points[model.used] - center, axis=1) < radius
-    return model.points[model.used][around]
+    return center, radius, model.points[model.used][around]
+
+
+def near(points, faces, center, radius):
+    """Faces with a vertex, an edge midpoint or the centroid within ``radius`` of ``center``."""
+    corners = points[faces]
+    samples = np.concatenate([corners, 0.5 * (corners + np.roll(corners, 1, axis=1)), corners.mean(1, keepdims=True)],
+                             axis=1)  # fmt: skip
+    return (np.linalg.norm(samples - center, axis=2) < radius).any(axis=1)
+
+
+def salient_view(model, center, radius, up, fallback):
+    """(azimuth, elevation) looking at the salient cluster along its mean outward normal.
+
+    The area-weighted normals of the original faces around the center that touch a salient
+    vertex; when they cancel (the inside of a hole), the model's fixed view.
+    """
+    from cchsal.rendering import view_directions
+
+    faces = model.faces[near(model.points, model.faces, center, radius)]
+    salient = np.zeros(len(model.points), bool)
+    salient[model.top] = True
+    faces = faces[salient[faces].any(axis=1)]
+    corners = model.points[faces]
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]).sum(axis=0)
+    area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1).sum()
+    if area == 0 or np.linalg.norm(normal) < 0.25 * 2 * area:
+        return fallback
+    direction = normal / np.linalg.norm(normal)
+    front, right, up_axis = (view_directions([view], up=up)[0][0] for view in ((0, 0), (90, 0), (0, 90)))
+    elevation = float(np.degrees(np.arcsin(np.clip(direction @ up_axis, -1, 1))))
+    azimuth = float(np.degrees(np.arctan2(direction @ right, direction @ front)))
+    # a little off the normal, so that the region's relief shows
+    return azimuth + 20.0, float(np.clip(elevation + 15.0, -75.0, 75.0))
 
 
 def render_closeups(models, meshes, out_dir: Path, target):
+    """One row per model: the region around its densest salient cluster, cropped to the faces
+    near it (so nothing of the rest of the model hides it) and seen along its mean normal."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -430,28 +472,33 @@ def render_closeups(models, meshes, out_dir: Path, target):
     figure, axes = plt.subplots(len(models), len(columns), figsize=(3.2 * len(columns), 3.3 * len(models)),
                                 squeeze=False)  # fmt: skip
     for row, model in enumerate(models):
-        frame = salient_frame(model)
-        view, up = VIEWS[model.name]
+        center, radius, frame = salient_region(model)
+        fallback, up = VIEWS[model.name]
+        view = salient_view(model, center, radius, up, fallback)
+        crop = 1.5 * radius
         salient = np.zeros(len(model.points))
         salient[model.top] = 1.0
         for col, label in enumerate(columns):
             if label == "original":
-                image = render(model.points, model.faces, salient, views=[view], up=up, size=size, frame=frame,
-                               cmap="coolwarm", clim=(0.0, 1.0), show_bar=False)  # fmt: skip
+                points, faces, scalar = model.points, model.faces, salient
                 caption = f"{model.name}: top 10 % salient (red)"
             else:
                 points, faces = meshes[(model.name, label)]
-                corners = points[faces].reshape(-1, 3)
-                # a constant scalar keeps the same panel layout (and camera) as the colored original
-                image = render(corners, np.arange(len(corners)).reshape(-1, 3), np.zeros(len(corners)), views=[view],
-                               up=up, size=size, frame=frame, edges=True, cmap="coolwarm", clim=(0.0, 1.0),
-                               show_bar=False)  # fmt: skip
+                scalar = None
                 caption = f"{titles[label]}, {len(faces)} faces"
+            faces = faces[near(points, faces, center, crop)]
+            corners = points[faces].reshape(-1, 3)
+            # a constant scalar on the simplified meshes keeps the panel layout (and camera) of the original
+            values = scalar[faces].reshape(-1) if scalar is not None else np.zeros(len(corners))
+            image = render(corners, np.arange(len(corners)).reshape(-1, 3), values, views=[view], up=up, size=size,
+                           frame=frame, edges=label != "original", cmap="coolwarm", clim=(0.0, 1.0),
+                           show_bar=False)  # fmt: skip
             axes[row, col].imshow(image)
             axes[row, col].set_title(caption, fontsize=9)
             axes[row, col].axis("off")
-    figure.suptitle(f"Most salient region at {target} faces (default saliency)", fontsize=11)
-    figure.tight_layout()
+    figure.suptitle(f"Most salient region at {target} faces (default saliency), faces within "
+                    "0.12 of the diagonal of its center", fontsize=11)  # fmt: skip
+    figure.tight_layout(rect=(0, 0, 1, 0.985))
     path = out_dir / "detail_closeups.png"
     figure.savefig(path, dpi=90)
     plt.close(figure)
@@ -565,7 +612,10 @@ def markdown(rows, sweep_rows, hold_rows, turn_rows, notes, stats, args, elapsed
         f"the larger one-way maximum. Goal: overall <= {GOAL_OVERALL}, salient <= {GOAL_SALIENT}. `exact`: both "
         f"errors below {EXACT:g} of the diagonal (the part is kept exactly). Default rank weights: cap "
         f"{RANK_WEIGHT_CAP:g} (times min(1, reduction / {RANK_FULL_REDUCTION:g})), ramp from the "
-        f"{RANK_WEIGHT_START:g}th percentile; placement {QEM_PLACEMENT!r}, hold {QEM_HOLD:g}.",
+        f"{RANK_WEIGHT_START:g}th percentile; placement {QEM_PLACEMENT!r}, hold {QEM_HOLD:g}. Plain QEM and every "
+        f"weighting of ours but `paper` and `plain-flip` reject collapses that turn a face by more than "
+        f"{MAX_NORMAL_TURN_CLI:g} degrees (`cchsal simplify`'s `max_normal_turn`); `paper` and `plain-flip` use the "
+        f"paper's flip test ({MAX_NORMAL_TURN_EQ7:g} degrees).",
         "",
         "| model | vertices | faces | S = 0 |",
         "|---|---:|---:|---:|",
