@@ -302,7 +302,7 @@ def test_ball_kernel_matches_twin(n, radius):
         assert len(ball) >= curvature.MIN_BALL_POINTS
         balls.append(ball)
         if len(ball) > curvature.MAX_FIT_POINTS:
-            u = curvature._THIN_CYCLES * d2[ball] / (radius * radius)
+            u = d2[ball] * (curvature._THIN_CYCLES / (radius * radius))
             ball = ball[u - np.floor(u) < curvature.MAX_FIT_POINTS / len(ball)]
         fitted.append(ball)
     if n == 900:
