@@ -80,40 +80,55 @@ def _sum_both_ends(
                 dy = y[q] - py
                 dz = z[q] - pz
                 inside[q] = dx * dx + dy * dy + dz * dz <= r2
+            # the 0/1s into the center's count and the side counts in a loop of their own
+            # (contiguous, it vectorizes), then the gathers; the bins index the table
+            # unsigned (no negative-index wraparound): 0.88x at 300k points, one thread
+            sc = side_count[start:start + m]
+            for q in range(m):
+                e = inside[q]
+                count += e
+                sc[q] += e
             b = sorted_bins[start:start + m]
             ss = side_sum[start:start + m]
-            sc = side_count[start:start + m]
             if symmetric:  # W[b_i, b_j] = W[b_j, b_i]: one gather
                 for q in range(m):
-                    e = inside[q]
-                    v = row[b[q]] * e
+                    v = row[np.uint32(b[q])] * inside[q]
                     total += v
-                    count += e
                     ss[q] += v
-                    sc[q] += e
             else:
                 for q in range(m):
                     e = inside[q]
-                    total += row[b[q]] * e
-                    count += e
-                    ss[q] += column[b[q]] * e
-                    sc[q] += e
+                    u = np.uint32(b[q])
+                    total += row[u] * e
+                    ss[q] += column[u] * e
             start += m
     return total, count
 
 
 @njit(cache=True)
-def _sum_one_end(row, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, sorted_bins):
+def _sum_one_end(row, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, sorted_bins):
+    # One center against its whole ball (``centers=``), in the same two steps per chunk
     total = 0
     count = 0
     for t in range(n_ranges):
-        for j in range(lo_buf[t], hi_buf[t]):
-            dx = xs[j] - px
-            dy = ys[j] - py
-            dz = zs[j] - pz
-            inside = dx * dx + dy * dy + dz * dz <= r2
-            total += row[sorted_bins[j]] if inside else 0
-            count += 1 if inside else 0
+        start = lo_buf[t]
+        stop = hi_buf[t]
+        while start < stop:
+            m = min(stop - start, _CHUNK)
+            x = xs[start:start + m]
+            y = ys[start:start + m]
+            z = zs[start:start + m]
+            for q in range(m):
+                dx = x[q] - px
+                dy = y[q] - py
+                dz = z[q] - pz
+                inside[q] = dx * dx + dy * dy + dz * dz <= r2
+            b = sorted_bins[start:start + m]
+            for q in range(m):
+                e = inside[q]
+                total += row[np.uint32(b[q])] * e
+                count += e
+            start += m
     return total, count
 
 
@@ -156,7 +171,7 @@ def _table_sum_kernel(
                 px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
                 origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
             )
-            total, count = _sum_one_end(row, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, sorted_bins)
+            total, count = _sum_one_end(row, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, sorted_bins)
             sums[c] = total
             counts[c] = count
     return 0

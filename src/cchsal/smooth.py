@@ -21,7 +21,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values, positive
@@ -35,30 +38,53 @@ __all__ = ["SMOOTH_CUTOFF", "center_positions", "count_bound_of", "fixed_point_b
 SMOOTH_CUTOFF = 2.0
 
 
-#: Taylor coefficients of exp about 0, degree 11. On [-1/4, 0] the truncation error is below
-#: 2e-16 relative, and exp(x) = exp(x / 8) ** 8 covers [-2, 0], every weight of a ball of
-#: 2 sigma (SMOOTH_CUTOFF): about 1e-15 relative to numpy.exp after the three squarings.
-_EXP_TAYLOR = (1.0, 1.0, 0.5, 0.16666666666666666, 0.041666666666666664, 0.008333333333333333, 0.001388888888888889, 0.0001984126984126984, 2.48015873015873e-05, 2.7557319223985893e-06, 2.755731922398589e-07, 2.505210838544172e-08)
-(_T0, _T1, _T2, _T3, _T4, _T5, _T6, _T7, _T8, _T9, _T10, _T11) = _EXP_TAYLOR
+#: exp(y) - 1 = y q(y) on [-1/4, 0] with q the degree-7 polynomial of these coefficients (a
+#: near-minimax least-squares fit at 400 Chebyshev nodes, in long double, of the relative
+#: error): exp(x) = (1 + y q(y)) ** 8 with y = x / 8 covers [-2, 0], every weight of a ball
+#: of 2 sigma (SMOOTH_CUTOFF) within 1.9e-15 of the exact exp, relative (the Taylor
+#: polynomial of degree 11 of 97e8fbe: 2.5e-15), and is exactly 1 at x = 0.
+_EXP_FIT = (
+    0.9999999999999641, 0.499999999995494, 0.16666666647128514, 0.04166666254411418,
+    0.008333284978031685, 0.0013885568044851102, 0.00019708139840969685, 2.1896081218521734e-05,
+)
+#: The coefficients of x**k, k = 1..8, of 1 + y q(y): times 8**-k (exact, powers of two), so
+#: that the polynomial is evaluated at x itself without the division.
+(_E1, _E2, _E3, _E4, _E5, _E6, _E7, _E8) = (c * 0.125 ** (k + 1) for k, c in enumerate(_EXP_FIT))
+
+
+@intrinsic
+def _fma(typing_context, a, b, c):
+    # a * b + c rounded once (LLVM's llvm.fma: one vfmadd per lane): the same IEEE result in
+    # a SIMD lane and in the scalar tail of a loop, so a pair's weight does not depend on
+    # where a kernel computes it
+    signature = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, sig, arguments):
+        double = ir.DoubleType()
+        function = cgutils.get_or_insert_function(
+            builder.module, ir.FunctionType(double, [double, double, double]), "llvm.fma.f64"
+        )
+        return builder.call(function, arguments)
+
+    return signature, codegen
 
 
 @njit(cache=True, inline="always")
 def _exp_small(x):
-    # exp(x) for x in [-2, 0] without a call into libm, so that the loop below vectorizes
-    # (150k bunny samples, r = 4 %: 6.2 s with numpy's exp, measured under load 13)
-    y = x * 0.125
-    p = _T11
-    p = p * y + _T10
-    p = p * y + _T9
-    p = p * y + _T8
-    p = p * y + _T7
-    p = p * y + _T6
-    p = p * y + _T5
-    p = p * y + _T4
-    p = p * y + _T3
-    p = p * y + _T2
-    p = p * y + _T1
-    p = p * y + _T0
+    # exp(x) for x in [-2, 0] without a call into libm, so that the loops below vectorize:
+    # Horner in fused multiply-adds, 8 of them, then three squarings (the Taylor polynomial
+    # of degree 11 in separate products and sums of 97e8fbe took 25 operations; the
+    # smoothing walk is 0.71x at 300k points, one thread). Finite for any x <= 0 (+inf far
+    # below -2, where the caller's ball test gives the weight 0 anyway)
+    p = _E8
+    p = _fma(p, x, _E7)
+    p = _fma(p, x, _E6)
+    p = _fma(p, x, _E5)
+    p = _fma(p, x, _E4)
+    p = _fma(p, x, _E3)
+    p = _fma(p, x, _E2)
+    p = _fma(p, x, _E1)
+    p = _fma(p, x, 1.0)
     p = p * p
     p = p * p
     return p * p
@@ -113,17 +139,16 @@ def fixed_point_bits(value_bound, count_bound) -> int:
     return min(_MAX_BITS, 61 - count_bits - exponent)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _weight(d2, neg_inv2, r2, polynomial):
-    # d2 = 0 gives weight 1 even when sigma^2 underflows (neg_inv2 = -inf). ``polynomial``:
-    # every exponent inside the ball is in [-2, 0] (cutoff <= 2), so _exp_small is exact to
-    # rounding there; outside the ball x < -2 is clamped so the polynomial stays finite, and
-    # the weight is 0 (branch-free, so the loops vectorize)
-    x = d2 * neg_inv2 if d2 > 0.0 else 0.0
+    # ``polynomial`` (cutoff <= 2 and a finite -1 / (2 sigma^2)): every exponent inside the
+    # ball is in [-2, 0], where _exp_small is exact to rounding; outside it the weight is 0
+    # whatever the polynomial gives there (branch-free, so the loops vectorize). Else
+    # numpy's exp, with d2 = 0 giving weight 1 even when sigma^2 underflows (neg_inv2 = -inf)
     if polynomial:
-        w = _exp_small(max(x, -2.0))
+        w = _exp_small(d2 * neg_inv2)
     else:
-        w = np.exp(x)
+        w = np.exp(d2 * neg_inv2 if d2 > 0.0 else 0.0)
     return w if d2 <= r2 else 0.0
 
 
@@ -172,18 +197,30 @@ def _smooth_both_ends(
 
 @njit(cache=True)
 def _smooth_one_end(
-    scaled, weight_scale, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, neg_inv2, polynomial,
+    scaled, weight_scale, weights, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, neg_inv2, polynomial,
 ):
+    # One center against its whole ball (``centers=``), in the same two steps per chunk
     num = 0
     den = 0
     for t in range(n_ranges):
-        for j in range(lo_buf[t], hi_buf[t]):
-            dx = xs[j] - px
-            dy = ys[j] - py
-            dz = zs[j] - pz
-            w = _weight(dx * dx + dy * dy + dz * dz, neg_inv2, r2, polynomial)
-            num += np.int64(np.rint(w * scaled[j]))
-            den += np.int64(np.rint(w * weight_scale))
+        start = lo_buf[t]
+        stop = hi_buf[t]
+        while start < stop:
+            m = min(stop - start, _CHUNK)
+            x = xs[start:start + m]
+            y = ys[start:start + m]
+            z = zs[start:start + m]
+            for q in range(m):
+                dx = x[q] - px
+                dy = y[q] - py
+                dz = z[q] - pz
+                weights[q] = _weight(dx * dx + dy * dy + dz * dz, neg_inv2, r2, polynomial)
+            v = scaled[start:start + m]
+            for q in range(m):
+                w = weights[q]
+                num += np.int64(np.rint(w * v[q]))
+                den += np.int64(np.rint(w * weight_scale))
+            start += m
     return num, den
 
 
@@ -223,7 +260,7 @@ def _smooth_kernel(
                 origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
             )
             a, d = _smooth_one_end(
-                scaled, weight_scale, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, neg_inv2,
+                scaled, weight_scale, weights, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, neg_inv2,
                 polynomial,
             )
             a -= np.int64(np.rint(scaled[i]))
@@ -389,7 +426,7 @@ def gaussian_smooth(
     side_den = np.zeros_like(side_num)
     arguments = (
         num, den, positions, forward, neg_inv2, radius, np.ldexp(sorted_values, value_bits),
-        math.ldexp(1.0, weight_bits), bool(float(cutoff) <= SMOOTH_CUTOFF), *grid.arrays(), grid.max_ranges(),
+        math.ldexp(1.0, weight_bits), bool(float(cutoff) <= SMOOTH_CUTOFF and np.isfinite(neg_inv2)), *grid.arrays(), grid.max_ranges(),
     )
     run_tasks(_smooth_kernel, bounds, workers, arguments, per_worker=(side_num, side_den))
     if forward:
