@@ -332,7 +332,7 @@ def test_workers_far_beyond_the_cores_are_refused(cloud_file, tmp_path, capsys):
     path, _ = cloud_file
     assert _cli("saliency", path, "-o", tmp_path / "out.npy", "--workers", "1000") == 1
     err = capsys.readouterr().err
-    assert "n_workers=1000 local worker processes" in err and "Traceback" not in err
+    assert "n_workers=1000 local workers" in err and "Traceback" not in err
 
 
 def test_a_missing_work_dir_is_input_error(cloud_file, tmp_path, capsys):
@@ -476,7 +476,7 @@ def _tagged_processes(tag):
     return left
 
 
-def _interrupted_tiled_run(tmp_path, signame, *, script=None, ready=None):
+def _interrupted_tiled_run(tmp_path, signame, *, script=None, ready=None, where=("--workers", "2")):
     """Run the tiled CLI on a 60k cloud in ``tmp_path``, send ``signame`` once ``ready``
     (lines the script prints) or once the tile folder exists; ``(returncode, stderr, leftover processes)``."""
     import os
@@ -496,7 +496,7 @@ def _interrupted_tiled_run(tmp_path, signame, *, script=None, ready=None):
     tag = uuid.uuid4().hex
     command = [sys.executable, "-c", script] if script else [sys.executable, "-m", "cchsal"]
     process = subprocess.Popen(
-        [*command, "saliency", "cloud.npy", "-o", "out.npy", "--tiles", "2", "--workers", "2", "--work-dir", "work"],
+        [*command, "saliency", "cloud.npy", "-o", "out.npy", "--tiles", "2", *where, "--work-dir", "work"],
         cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "CCHSAL_TEST_RUN": tag},
     )  # fmt: skip
@@ -521,10 +521,14 @@ def _interrupted_tiled_run(tmp_path, signame, *, script=None, ready=None):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("signame, code", [("SIGTERM", 143), ("SIGINT", 130)])
-def test_a_signal_during_a_tiled_run_leaves_nothing_behind(tmp_path, signame, code):
-    """Tile folder, .part output and Dask cluster cleaned up; no asyncio or Dask tracebacks."""
-    returncode, stderr, left = _interrupted_tiled_run(tmp_path, signame)
+@pytest.mark.parametrize(
+    "signame, code, where",
+    [("SIGTERM", 143, ("--workers", "2")), ("SIGINT", 130, ("--workers", "2")), ("SIGTERM", 143, ("--scheduler", "processes")),
+     ("SIGINT", 130, ("--scheduler", "processes"))],
+)
+def test_a_signal_during_a_tiled_run_leaves_nothing_behind(tmp_path, signame, code, where):
+    """Tile folder, .part output and Dask cluster (or tile threads) cleaned up; no asyncio or Dask tracebacks."""
+    returncode, stderr, left = _interrupted_tiled_run(tmp_path, signame, where=where)
     assert returncode == code, stderr
     assert "Traceback" not in stderr and "never retrieved" not in stderr, stderr
     assert list((tmp_path / "work").iterdir()) == []
@@ -532,7 +536,7 @@ def test_a_signal_during_a_tiled_run_leaves_nothing_behind(tmp_path, signame, co
     assert left == []  # no worker, nanny or helper process outlives the run
 
 
-# The local cluster starts in a background thread while the driver scans and tiles; the
+# A local Dask cluster starts in a background thread while the driver scans and tiles; the
 # driver then waits for it. Here the start is held up (before its workers exist, or once
 # they are up and warmed), and the signal arrives while the driver waits.
 _SLOW_CLUSTER_START = """
@@ -566,7 +570,9 @@ if __name__ == "__main__":
 def test_a_signal_during_the_cluster_start_leaves_nothing_behind(tmp_path, monkeypatch, signame, code, hold):
     monkeypatch.setenv("HOLD", hold)
     ready = {"waiting"} if hold == "before" else {"waiting", "workers up"}
-    returncode, stderr, left = _interrupted_tiled_run(tmp_path, signame, script=_SLOW_CLUSTER_START, ready=ready)
+    returncode, stderr, left = _interrupted_tiled_run(
+        tmp_path, signame, script=_SLOW_CLUSTER_START, ready=ready, where=("--scheduler", "processes")
+    )
     assert returncode == code, stderr
     assert "Traceback" not in stderr and "never retrieved" not in stderr, stderr
     assert list((tmp_path / "work").iterdir()) == []

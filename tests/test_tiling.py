@@ -16,6 +16,7 @@ from cchsal import _optional, tiling
 from cchsal.tiling import engine, executors, selection, tasks
 from cchsal.tiling.layout import plan_layout
 from cchsal.cch import cch_histogram, cch_saliency
+from cchsal.regional import regional_cch_saliency
 from cchsal.curvature import gaussian_curvature
 from cchsal.errors import InputError
 from cchsal.tiling import (
@@ -338,7 +339,7 @@ def test_own_local_cluster_of_processes():
             held.listen()
         except OSError:
             pass  # someone holds it already, which is the case under test too
-        result = tiled_cch(points, curvature, radius=0.1, tiles=2, n_workers=2, method="cch-paper")
+        result = tiled_cch(points, curvature, radius=0.1, tiles=2, n_workers=2, method="cch-paper", scheduler="processes")
     assert result.n_workers == 2 and "cluster_start" in result.timings
     assert np.array_equal(result.histogram, cch_histogram(points, curvature, radius=0.1)[0])
     np.testing.assert_allclose(result.saliency, cch_saliency(points, curvature, radius=0.1), rtol=1e-12)
@@ -350,7 +351,42 @@ def test_missing_dask_is_a_clear_import_error(monkeypatch):
 
     monkeypatch.setattr(_optional, "require", missing)
     with pytest.raises(ImportError, match=r"cchsal\[dask\]"):
-        tiled_cch(np.random.default_rng(0).random((10, 3)), np.zeros(10), radius=0.5)
+        tiled_cch(np.random.default_rng(0).random((10, 3)), np.zeros(10), radius=0.5, scheduler="processes")
+    # the local default runs the tiles in threads here: no Dask needed
+    points, curvature = np.random.default_rng(0).random((2000, 3)), np.random.default_rng(1).normal(size=2000)
+    result = tiled_cch(points, curvature, radius=0.2, tiles=2, n_workers=2)
+    assert np.array_equal(result.saliency, regional_cch_saliency(points, curvature, radius=0.2))
+
+
+def test_thread_executor_runs_tasks_at_once_on_their_share_of_the_cores():
+    import threading
+
+    import numba
+
+    executor = executors.ThreadExecutor(2)
+    barrier = threading.Barrier(2, timeout=30)  # broken unless both tasks run at the same time
+
+    def task(item):
+        executors.set_threads(executor.threads)
+        barrier.wait()
+        return threading.get_ident(), numba.get_num_threads(), item
+
+    try:
+        results = executor.map(task, [10, 11])
+        assert [r[2] for r in results] == [10, 11] and results[0][0] != results[1][0]
+        assert {r[1] for r in results} == {max(1, min(numba.config.NUMBA_NUM_THREADS, len(os.sched_getaffinity(0)) // 2))}
+        assert executor.sum(lambda i: np.full((2, 2), i, dtype=np.int64), [1, 2, 3]).tolist() == [[6, 6], [6, 6]]
+        with pytest.raises(ZeroDivisionError):
+            executor.map(lambda i: 1 // i, [1, 0])
+    finally:
+        executor.close()
+
+
+def test_default_local_run_is_threads_and_bit_identical(cloud):
+    points, curvature, histogram, saliency = cloud
+    result = tiled_cch(points, curvature, radius=RADIUS, tiles=4, n_workers=2, method="cch-paper")
+    assert result.n_workers == 2 and "cluster_start" not in result.timings
+    assert_same(result, histogram, saliency)
 
 
 # ------------------------------------------------------------------------------ files
@@ -486,7 +522,7 @@ CURVATURE = np.random.default_rng(1).normal(size=50)
         (dict(bins=0), ValueError, r"bins must be an integer >= 1; got 0"),
         (dict(chunk_size=0), ValueError, r"chunk_size must be an integer >= 1; got 0"),
         (dict(scheduler="sync", method="cch-paper", n_workers=2), ValueError, r"scheduler='sync' runs one task at a time; got n_workers=2"),
-        (dict(scheduler=3.0), TypeError, r"scheduler must be None, 'sync', a scheduler address"),
+        (dict(scheduler=3.0), TypeError, r"scheduler must be None, 'threads', 'processes', 'sync', a scheduler address"),
         (dict(scheduler="tcp://127.0.0.1:1", n_workers=2), ValueError, r"n_workers sizes the local cluster"),
         (dict(scheduler="sync", method="cch-paper", out=np.empty(3)), ValueError, r"out must be a float64 array of shape \(50,\); got \(3,\)"),
     ],

@@ -38,7 +38,7 @@ def add_saliency(sub) -> None:
     p.add_argument("-o", "--output", default=None, help="output file; format from the suffix")
     add_saliency_options(p)
     big = p.add_argument_group(
-        "large clouds (tiled, out of core, on Dask; --method cch or cch-paper)",
+        "large clouds (tiled, out of core, in threads or on Dask; --method cch or cch-paper)",
         "Any of these switches to the tiled engine: the cloud is split into tiles with a halo of r (and the "
         "spread's ball), streamed from disk, and the result is identical to the in-memory one for "
         "--method cch (the default) and cch-paper. Output .las/.laz/.npy.",
@@ -48,9 +48,10 @@ def add_saliency(sub) -> None:
     where = big.add_mutually_exclusive_group()
     where.add_argument(
         "--scheduler", default=None, metavar="ADDRESS",
-        help="a Dask scheduler such as tcp://host:8786 (its workers must see --work-dir), or 'sync' for no Dask",
+        help="a Dask scheduler such as tcp://host:8786 (its workers must see --work-dir); 'processes' for a local "
+        "Dask cluster; 'threads' (the default) or 'sync' to run the tiles in this process",
     )  # fmt: skip
-    where.add_argument("--workers", type=int, default=None, metavar="N", help="local Dask workers (default: one per core)")
+    where.add_argument("--workers", type=int, default=None, metavar="N", help="tiles computed at once locally (default: one per core)")
     big.add_argument("--work-dir", default=None, help="folder for the temporary tile files (default: the output's folder)")
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
 

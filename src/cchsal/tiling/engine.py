@@ -267,14 +267,16 @@ def tiled_cch(
         ``"balanced"``: slabs and tiles at weighted quantiles of a sample, each point
         weighing its neighbor count (about equal pair counts, the tasks' cost);
         ``"grid"``: equal extents over the bounding box. Both along the two longest axes.
-    scheduler : None, "sync", str or distributed.Client
-        None: start a ``LocalCluster`` of ``n_workers`` single-threaded worker processes
-        (default: one per core) and close it at the end. ``"sync"``: run the tasks one
-        after the other in this process, without Dask. An address such as
+    scheduler : None, "threads", "processes", "sync", str or distributed.Client
+        None or ``"threads"``: run ``n_workers`` tasks at once in threads of this process
+        (default: one per core; no Dask, nothing to start, the kernels release the GIL).
+        ``"processes"``: start a Dask ``LocalCluster`` of ``n_workers`` single-threaded
+        worker processes (started while the driver scans) and close it at the end.
+        ``"sync"``: run the tasks one after the other in this process. An address such as
         ``"tcp://host:8786"`` or a ``Client``: use that cluster; then ``work_dir`` must be
         on a file system that every worker and this process see.
     n_workers : int, optional
-        Size of the local cluster (only with ``scheduler=None``).
+        Tasks at once locally (``scheduler`` None, ``"threads"`` or ``"processes"``).
     work_dir : path, optional
         Where the temporary tile files go (a fresh sub-directory, removed at the end);
         default the system's temporary directory. Needs about 40 bytes per point plus
@@ -285,7 +287,7 @@ def tiled_cch(
         Filled with S and returned as ``result.saliency`` (e.g. a ``numpy.memmap`` for
         clouds whose S does not fit in memory).
     progress : bool
-        Show Dask's progress bar for every pass (ignored with ``scheduler="sync"``).
+        Show Dask's progress bar for every pass (Dask schedulers only).
     sink : callable, optional
         ``sink(source, saliency, chunk_size, lo, hi)`` receives S (a memory map in input
         order) with the :class:`PointSource` and its bounding box, to stream it into a
@@ -303,7 +305,7 @@ def tiled_cch(
     InputError
         For an unreadable input file.
     ImportError
-        When Dask is needed (``scheduler`` other than "sync") and not installed.
+        When Dask is needed (``"processes"``, an address or a Client) and not installed.
 
     Notes
     -----
@@ -358,7 +360,7 @@ def tiled_cch(
         raise InputError(f"{work_dir or tempfile.gettempdir()}: cannot create the tile folder ({exc.strerror})") from exc
     executor = starting = None
     try:
-        # a local cluster starts in the background while the driver scans and tiles
+        # a local Dask cluster ("processes") starts in the background while the driver scans and tiles
         starting = StartingExecutor(scheduler, n_workers, progress)
         curvature_path = os.path.join(work, "curvature.npy")
         information_path = os.path.join(work, "information.npy")

@@ -1,8 +1,11 @@
-"""Executors of the tiled engine: a loop in this process, or a Dask cluster.
+"""Executors of the tiled engine: threads or a loop in this process, or a Dask cluster.
 
-:class:`SyncExecutor` runs the tile tasks one after the other here (``scheduler="sync"``);
+:class:`ThreadExecutor` runs ``n_workers`` tile tasks at once in threads of this process
+(the local default, ``scheduler=None`` or ``"threads"``: nothing to start);
+:class:`SyncExecutor` runs them one after the other here (``scheduler="sync"``);
 :class:`DaskExecutor` maps them over a Dask cluster (a :func:`local_cluster` of
-single-threaded worker processes by default) and sums the partial histograms in a tree.
+single-threaded worker processes for ``scheduler="processes"``, started in the background
+by :class:`StartingExecutor`, or the user's) and sums the partial histograms in a tree.
 Each task runs the numba kernels on ``cores // worker threads`` threads of its host
 (:func:`set_threads`), so that workers and numba threads do not oversubscribe the cores.
 """
@@ -317,6 +320,11 @@ def check_scheduler(address: str, *, timeout: float = SCHEDULER_TIMEOUT) -> None
         raise InputError(f"scheduler {address}: the peer answered, but not with a Dask handshake")
 
 
+#: The local schedulers: tasks in threads of this process (the default), or on a Dask
+#: ``LocalCluster`` of worker processes started for the run.
+LOCAL_SCHEDULERS = ("threads", "processes")
+
+
 def make_executor(scheduler, n_workers, progress):
     """The executor for ``scheduler`` (see :func:`cchsal.tiling.tiled_cch`).
 
@@ -325,24 +333,28 @@ def make_executor(scheduler, n_workers, progress):
     ValueError, TypeError
         A bad ``scheduler`` / ``n_workers`` combination.
     ImportError
-        Dask missing when a scheduler other than "sync" is asked for.
+        Dask missing when it is needed (``"processes"``, an address or a Client).
     """
     if scheduler == "sync":
         if n_workers not in (None, 1):
             raise ValueError(f"scheduler='sync' runs one task at a time; got n_workers={n_workers}")
         return SyncExecutor()
-    if scheduler is not None and not isinstance(scheduler, str):
+    if scheduler is None or scheduler == "threads":
+        return ThreadExecutor(n_workers)
+    if scheduler == "processes":
+        if n_workers is not None:
+            _check_local_workers(n_workers)
+        return DaskExecutor(None, n_workers, progress)
+    if not isinstance(scheduler, str):
         distributed = extras.require("distributed", "Tiled saliency on a Dask cluster")
         if not isinstance(scheduler, distributed.Client):
             raise TypeError(
-                "scheduler must be None, 'sync', a scheduler address such as 'tcp://host:8786' or a "
-                f"distributed.Client; got {type(scheduler).__name__}"
+                "scheduler must be None, 'threads', 'processes', 'sync', a scheduler address such as "
+                f"'tcp://host:8786' or a distributed.Client; got {type(scheduler).__name__}"
             )
     if n_workers is not None:
-        if scheduler is not None:
-            positive_int(n_workers, "n_workers")
-            raise ValueError("n_workers sizes the local cluster; with a scheduler the cluster has its own workers")
-        _check_local_workers(n_workers)
+        positive_int(n_workers, "n_workers")
+        raise ValueError("n_workers sizes the local cluster; with a scheduler the cluster has its own workers")
     return DaskExecutor(scheduler, n_workers, progress)
 
 
@@ -351,14 +363,15 @@ def _check_local_workers(n_workers) -> int:
     most = MAX_WORKERS_PER_CORE * _cores()
     if n_workers > most:
         raise ValueError(
-            f"n_workers={n_workers} local worker processes on {_cores()} core(s): at most {most}; each worker "
+            f"n_workers={n_workers} local workers on {_cores()} core(s): at most {most}; each worker "
             "computes whole tiles with every thread it has, so more processes only compete for the cores"
         )
     return n_workers
 
 
 class StartingExecutor:
-    """An executor being made: :func:`make_executor` in a background thread for a local cluster.
+    """An executor being made: for ``scheduler="processes"`` a Dask ``LocalCluster`` started in
+    a background thread; any other scheduler's executor (:func:`make_executor`) at once.
 
     A ``LocalCluster`` takes seconds to start (worker processes, imports, the numba cache);
     the driver scans and tiles the source meanwhile. Errors are raised by :meth:`get`.
@@ -382,7 +395,7 @@ class StartingExecutor:
         self._error = None
         self._thread = None
         self._cancelled = threading.Event()
-        if scheduler is None:
+        if isinstance(scheduler, str) and scheduler == "processes":
             extras.require("distributed", "Tiled saliency on a Dask cluster")
             extras.require("dask", "Tiled saliency on a Dask cluster")
             if n_workers is not None:
@@ -421,3 +434,60 @@ class StartingExecutor:
             self._join()
         if self._executor is not None:
             self._executor.close()
+
+
+class ThreadExecutor:
+    """Tasks on a pool of threads in this process: a local run without worker processes.
+
+    ``n_workers`` tasks run at once, each on ``cores // n_workers`` numba threads (numba's
+    thread count is per thread); the kernels release the GIL. Nothing to start: no worker
+    processes to spawn, import and warm up, nothing pickled; the tile files are the same.
+    The driver waits for the tasks in short slices, so that a signal is handled at once;
+    :meth:`close` cancels the tasks not started and waits for the running ones.
+
+    Raises
+    ------
+    ValueError, TypeError
+        ``n_workers`` not a positive integer, or more than :data:`MAX_WORKERS_PER_CORE`
+        per core.
+    """
+
+    #: Seconds between the driver's checks while it waits for the tasks.
+    POLL = 0.1
+
+    def __init__(self, n_workers=None):
+        from concurrent.futures import ThreadPoolExecutor
+
+        self.n_workers = _cores() if n_workers is None else _check_local_workers(n_workers)
+        self.threads = max(1, _cores() // self.n_workers)
+        self._pool = ThreadPoolExecutor(self.n_workers, thread_name_prefix="cchsal-tile")
+
+    def _results(self, futures):
+        from concurrent.futures import FIRST_EXCEPTION, wait
+
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, timeout=self.POLL, return_when=FIRST_EXCEPTION)
+            for future in done:
+                if future.exception() is not None:
+                    raise future.exception()
+        return [future.result() for future in futures]
+
+    def map(self, fn, items, **kwargs):
+        """``[fn(item, **kwargs) for item in items]``, ``n_workers`` at a time."""
+        return self._results([self._pool.submit(fn, item, **kwargs) for item in items])
+
+    def sum(self, fn, items):
+        """The sum of ``fn(item)`` over the items (int64 arrays)."""
+        total = None
+        for part in self._results([self._pool.submit(fn, item) for item in items]):
+            total = part if total is None else sum_arrays(total, part)
+        return total
+
+    def broadcast(self, value):
+        """``value`` itself (tasks run in this process)."""
+        return value
+
+    def close(self):
+        """Cancel the tasks not started; wait for the running ones."""
+        self._pool.shutdown(wait=True, cancel_futures=True)

@@ -335,6 +335,18 @@ def saliency_task(task: TileTask, histogram, totals=None, kept=None) -> int:
     return task.n_core
 
 
+def _centers(n_core, n_points):
+    """The centers of a tile's ball walk, its core being the first ``n_core`` of ``n_points``.
+
+    None (every point, each pair once and credited to both ends: about ``(core + halo) / 2``
+    balls) while the halo is smaller than the core; else the core points alone, each walking
+    its whole ball (``core`` balls). Either way the core's integer sums, hence its values,
+    are the same bits (their balls lie within the tile and its halo); the halo's values of
+    a walk over every point are partial and dropped.
+    """
+    return None if n_points - n_core < n_core else np.arange(n_core)
+
+
 def _tile_points(task):
     core, core_index = task.load(with_halo=False)
     halo, halo_index = task.load_halo()
@@ -349,9 +361,9 @@ def information_task(task: TileTask, table) -> int:
     grid = build_grid(points, task.grid_radius)
     # the whole cloud's count bound: the same fixed point as untiled, hence the same bits
     values = cooccurrence_sum(
-        points, task.point_bins(index), table, task.radius, mean=True, grid=grid, centers=np.arange(n_core),
+        points, task.point_bins(index), table, task.radius, mean=True, grid=grid, centers=_centers(n_core, len(points)),
         count_bound=task.count_bound,
-    )
+    )[:n_core]
     values.tofile(tile_paths(task.work, task.tile)["information"])
     return task.n_core
 
@@ -364,8 +376,8 @@ def spread_task(task: TileTask) -> int:
     grid = build_grid(points, task.grid_radius)
     values = task.point_values(task.values_path, index)
     saliency = gaussian_smooth(
-        points, values, task.sigma, grid=grid, centers=np.arange(n_core), value_bound=task.value_bound,
+        points, values, task.sigma, grid=grid, centers=_centers(n_core, len(points)), value_bound=task.value_bound,
         count_bound=task.count_bound,
-    )
+    )[:n_core]
     saliency.tofile(tile_paths(task.work, task.tile)["saliency"])
     return task.n_core
