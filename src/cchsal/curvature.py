@@ -416,8 +416,8 @@ def _frame(m, s1, s2, orient, frame):
     ``cov - smallest I``. The fit is invariant under a rotation of the tangent plane
     (its design spans the same space in any tangent basis), so e1 is any tangent
     direction: the coordinate axis least aligned with the normal, made orthogonal to it.
-    Five times cheaper than the Jacobi rotations it replaces (0.92x the kernel's CPU on the
-    140k bunny); K moves by the ridge's dependence on that basis, at most 9e-11 of max |K|
+    Against the Jacobi rotations it replaces: 0.92x the kernel's CPU on the 140k bunny;
+    K moves by the ridge's dependence on the tangent basis, at most 9e-11 of max |K|
     there (docs/benchmarks.md).
     """
     inv = 1.0 / m
