@@ -121,8 +121,12 @@ def as_rng(rng) -> np.random.Generator:
     """scikit-image's habit: ``rng`` may be an int seed, a Generator or None."""
     if isinstance(rng, np.random.Generator):
         return rng
-    if rng is None or (isinstance(rng, numbers.Integral) and not isinstance(rng, bool)):
-        return np.random.default_rng(rng)
+    if rng is None:
+        return np.random.default_rng()
+    if isinstance(rng, numbers.Integral) and not isinstance(rng, bool):
+        if rng < 0:  # numpy's own word is only "expected non-negative integer"
+            raise ValueError(f"rng must be a seed >= 0; got {rng}")
+        return np.random.default_rng(int(rng))
     raise TypeError(f"rng must be an int seed, a numpy.random.Generator or None; got {type(rng).__name__}")
 
 

@@ -49,9 +49,9 @@ from numba import njit
 
 from cchsal._resources import check_allocation
 from cchsal._threads import run_tasks, task_bounds
-from cchsal._validate import as_points, as_values, bbox_diagonal, one_of, percentile_pair, positive, positive_int
+from cchsal._validate import as_points, as_values, bbox_diagonal, one_of, percentile_pair, positive_int
 from cchsal.defaults import CLIP_PERCENTILES, RADIUS_FRACTION
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, forward_candidate_ranges, locality_order
+from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_radius, forward_candidate_ranges, locality_order
 
 QUANTIZATIONS = ("uniform", "clipped")
 #: Below this many (center, neighbor) combinations the per-thread histograms are int32.
@@ -619,7 +619,7 @@ def partial_histogram(centers, center_bins, grid: RadiusGrid, neighbor_bins, bin
     H : (bins, bins) int64
     """
     centers = as_points(centers, "centers", min_count=0)
-    radius = grid.radius if radius is None else positive(radius, "radius")
+    radius = grid.radius if radius is None else check_radius(radius)
     cb = _as_bins(center_bins, centers.shape[0], bins, "center_bins")
     nb = _as_bins(neighbor_bins, grid.n_points, bins, "neighbor_bins")[grid.order]
     order = locality_order(grid, centers)
@@ -669,7 +669,7 @@ def partial_saliency_sums(centers, center_bins, grid: RadiusGrid, neighbor_bins,
 
 def _partial_sums(centers, center_bins, grid, neighbor_bins, histogram, radius):
     centers = as_points(centers, "centers", min_count=0)
-    radius = grid.radius if radius is None else positive(radius, "radius")
+    radius = grid.radius if radius is None else check_radius(radius)
     kept_counts, total, nnz = _kept_counts(histogram)
     k = kept_counts.shape[0]
     cb = _as_bins(center_bins, centers.shape[0], k, "center_bins")
@@ -777,7 +777,7 @@ def _prepare(points, curvature, radius, bins, quantization, clip_percentiles):
                 "all points are equal, so the default radius (4 % of the bounding-box diagonal) is 0; "
                 "give radius explicitly"
             )
-    radius = positive(radius, "radius")
+    radius = check_radius(radius)
     bins = bins_for(points.shape[0]) if bins is None else check_bins(bins)
     point_bins = quantize(curvature, bins, quantization=quantization, clip_percentiles=clip_percentiles)
     return points, radius, bins, point_bins

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cchsal._validate import as_faces, as_points, positive
+from cchsal._validate import as_faces, as_points
+from cchsal.neighbors import check_radius
 
 #: Share of exactly-zero saliency values above which the field is reported as (almost) empty.
 ZERO_SHARE = 0.99
@@ -76,7 +77,7 @@ def ball_warnings(points, radius, *, rng=0) -> list[str]:
     from scipy.spatial import cKDTree
 
     points = as_points(points)
-    radius = positive(radius, "radius")
+    radius = check_radius(radius)
     if len(points) < 2:
         return ["a single point: every ball holds only itself and saliency is zero"]
     generator = np.random.default_rng(rng)

@@ -506,14 +506,16 @@ def load_values(path, *, attribute: str = "quality"):
 
     from cchsal.errors import InputError
 
+    from cchsal.io._common import check_input_file
+    from cchsal.io.npy import load_array
+
     path = os.fspath(path)
     suffix = os.path.splitext(path)[1].lower()
-    if not os.path.exists(path):
-        raise InputError(f"{path}: no such file")
+    check_input_file(path, allow_empty=suffix not in (".npy", ".csv", ".txt"))  # read() names the rest
     surface = None
     try:
         if suffix == ".npy":
-            values = np.load(path, allow_pickle=False)
+            values = load_array(path)
         elif suffix in (".csv", ".txt"):
             with open(path, encoding="utf-8") as handle:
                 lines = [line.strip() for line in handle if line.strip()]
@@ -567,13 +569,9 @@ def load_mask(path) -> np.ndarray:
 
     from cchsal.errors import InputError
 
-    path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise InputError(f"{path}: no such file")
-    try:
-        mask = np.load(path, allow_pickle=False)
-    except (OSError, ValueError, EOFError) as exc:
-        raise InputError(f"{path}: not a readable .npy array ({exc})") from None
+    from cchsal.io.npy import load_array
+
+    mask = load_array(os.fspath(path))
     if not isinstance(mask, np.ndarray) or mask.dtype.kind not in "biu":
         raise InputError(f"{path}: expected booleans or integer indices; got dtype {getattr(mask, 'dtype', '?')}")
     return mask

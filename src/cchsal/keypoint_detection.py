@@ -37,7 +37,7 @@ from numba import njit, prange
 import cchsal._optional as extras
 from cchsal._validate import as_faces, as_points, as_values, positive, positive_int
 from cchsal.defaults import NMS_RADIUS_SPACINGS
-from cchsal.neighbors import build_grid, candidate_ranges
+from cchsal.neighbors import build_grid, candidate_ranges, check_radius
 from cchsal.smooth import gaussian_smooth
 
 __all__ = [
@@ -343,7 +343,7 @@ def keypoints(
         spacing = point_spacing(points)
         radius = NMS_RADIUS_SPACINGS * spacing
     else:
-        radius = positive(radius, "radius")
+        radius = check_radius(radius)
     if threshold is not None:
         if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real):
             raise TypeError(f"threshold must be a number; got {type(threshold).__name__}")

@@ -51,7 +51,8 @@ from typing import Callable
 
 import numpy as np
 
-from cchsal._validate import as_points, as_values, bbox_diagonal, one_of, positive
+from cchsal._validate import MAX_COORDINATE, as_points, as_values, bbox_diagonal, one_of, positive
+from cchsal.neighbors import check_radius
 from cchsal.curvature import GAUSSIAN_METHODS as GAUSSIAN_ESTIMATORS
 from cchsal.curvature import MEAN_METHODS as MEAN_ESTIMATORS
 from cchsal.defaults import CLIP_PERCENTILES, DEFAULT_QUANTIZATION, LEE_SCALES, RADIUS_FRACTION, SPREAD_FRACTION
@@ -197,7 +198,8 @@ def _check_cch_options(radius, radius_fraction, bins, quantization, spread=None)
 
     if radius is not None and radius_fraction is not None:
         raise ValueError("give radius or radius_fraction, not both")
-    positive(radius, "radius", allow_none=True)
+    if radius is not None:
+        check_radius(radius)
     positive(radius_fraction, "radius_fraction", allow_none=True)
     if bins is not None:
         check_bins(bins)
@@ -241,6 +243,11 @@ def _radius(points, radius, radius_fraction):
     if radius == 0.0:
         raise ValueError(
             "all points are equal, so a radius relative to the bounding-box diagonal is 0; give radius explicitly"
+        )
+    if not radius <= MAX_COORDINATE:
+        raise ValueError(
+            f"radius_fraction {fraction:g} x the bounding-box diagonal is {radius:g}, beyond {MAX_COORDINATE:g} "
+            "(its square overflows float64); a fraction of 1 already puts every point in every ball"
         )
     return radius
 

@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit, prange
 
 from cchsal._threads import run_tasks, task_bounds
-from cchsal._validate import as_points, positive, positive_int
+from cchsal._validate import MAX_COORDINATE, as_points, positive, positive_int
 
 #: Rows per radius along y and z. 2 (h = r/2) measured fastest on bunny samples: 1 visits
 #: ~1.6x more candidates, 3 spends more time on row lookups than it saves.
@@ -155,6 +155,24 @@ def _row_order(x, keys, n_keys):
     return order[np.argsort(sorted_keys, kind="stable")].astype(np.int64)
 
 
+def check_radius(radius, name: str = "radius") -> float:
+    """``radius`` as a float that is finite, > 0 and small enough to square in float64.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Not a finite number > 0, or above :data:`cchsal._validate.MAX_COORDINATE`
+        (``2 r`` and ``r**2`` would overflow to infinity in the grid's arithmetic).
+    """
+    radius = positive(radius, name)
+    if radius > MAX_COORDINATE:
+        raise ValueError(
+            f"{name} must be at most {MAX_COORDINATE:g} (its square overflows float64); got {radius:g}: "
+            "a radius beyond the cloud's diameter already holds every point"
+        )
+    return radius
+
+
 def build_grid(points, radius) -> RadiusGrid:
     """Sort ``points`` into the row grid for balls of radius ``radius``.
 
@@ -170,7 +188,7 @@ def build_grid(points, radius) -> RadiusGrid:
     RadiusGrid
     """
     points = as_points(points)
-    radius = positive(radius, "radius")
+    radius = check_radius(radius)
     origin_y, origin_z, cell, ny, nz = _row_geometry(points, radius)
     keys = _row_keys_of(points, origin_y, origin_z, cell, ny, nz)
     order = _row_order(points[:, 0], keys, ny * nz)
@@ -402,7 +420,7 @@ def neighbor_counts(centers, radius, neighbors=None, *, grid: RadiusGrid | None 
     counts : (n,) int64
     """
     centers = as_points(centers, "centers")
-    radius = positive(radius, "radius")
+    radius = check_radius(radius)
     if grid is None:
         grid = build_grid(centers if neighbors is None else neighbors, radius)
     elif grid.radius < radius:

@@ -45,9 +45,9 @@ import numpy as np
 from numba import njit
 
 from cchsal._threads import run_tasks, task_bounds
-from cchsal._validate import as_points, as_values, one_of, positive
+from cchsal._validate import as_points, as_values, one_of
 from cchsal.defaults import CLIP_PERCENTILES, SPREAD_FRACTION
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, forward_candidate_ranges
+from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_radius, forward_candidate_ranges
 from cchsal.smooth import SMOOTH_CUTOFF, center_positions, count_bound_of, fixed_point_bits, gaussian_smooth
 
 __all__ = ["cooccurrence_sum", "pair_information", "regional_cch_saliency"]
@@ -259,7 +259,7 @@ def cooccurrence_sum(
     k = table.shape[0]
     if bins.min() < 0 or bins.max() >= k:
         raise ValueError(f"point_bins must lie in [0, {k}); got {bins.min()}..{bins.max()}")
-    radius = positive(radius, "radius")
+    radius = check_radius(radius)
     if grid is None:
         grid = build_grid(points, radius)
     elif grid.n_points != n:
@@ -412,7 +412,7 @@ def regional_cch_saliency(
                 "all points are equal, so the default radius (4 % of the bounding-box diagonal) is 0; "
                 "give radius explicitly"
             )
-    radius = positive(radius, "radius")
+    radius = check_radius(radius)
     bins = bins_for(n) if bins is None else check_bins(bins)
     point_bins = quantize(curvature, bins, quantization=quantization, clip_percentiles=clip_percentiles)
     # one row grid for the three walks (the histogram of eq. 1, the ball means, the

@@ -183,6 +183,8 @@ def check_output(out: str, inputs, suffixes=None, expected: str | None = None) -
     suffix the command does not write (``suffixes``; default :data:`cchsal.io.WRITE_SUFFIXES`)."""
     from cchsal.io import WRITE_SUFFIXES
 
+    if not str(out).strip():
+        raise InputError("-o: the output file name is empty")
     target = Path(out)
     suffix = target.suffix.lower()
     if suffixes is not None and suffix not in suffixes:
@@ -259,7 +261,8 @@ OPTION_OF = {keyword: f"--{dest.replace('_', '-')}" for dest, keyword in METHOD_
 
 def method_options(args) -> dict:
     """The options of ``args`` that the chosen saliency method takes."""
-    from cchsal.methods import get
+    from cchsal.defaults import DEFAULT_QUANTIZATION
+    from cchsal.methods import METHODS, get
 
     takes = get(args.method).options
     if getattr(args, "spread", None) is not None and "spread" not in takes:
@@ -267,8 +270,12 @@ def method_options(args) -> dict:
     options = {}
     for dest, keyword in METHOD_OPTIONS.items():
         value = getattr(args, dest, None)
-        if keyword in takes and value is not None:
-            options[keyword] = value
+        if value is None or (dest == "quantization" and value == DEFAULT_QUANTIZATION):
+            continue
+        if keyword not in takes:  # silently dropped, the user would get an answer to another question
+            users = " or ".join(name for name, row in METHODS.items() if keyword in row.options)
+            raise InputError(f"--{dest.replace('_', '-')} applies to --method {users} only; got --method {args.method}")
+        options[keyword] = value
     return options
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 
 from cchsal.cli.common import EXIT_OK, about, check_output, command, read_surface
@@ -68,7 +69,7 @@ def _scalar(args, surface, ui):
             return gaussian_curvature(surface.points, surface.faces), "Gaussian curvature"
     if args.scalar == "none":
         return None, ""
-    if not Path(args.scalar).is_file():
+    if not os.path.lexists(args.scalar):
         raise InputError(f"--scalar {args.scalar}: no such file (expected saliency, curvature, none or a .npy file)")
     from cchsal.io import read_values
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from cchsal.cli.common import EXIT_OK, OPTION_OF, about, add_saliency_options, auto_or_int, check_output, command
-from cchsal.cli.common import compute, percent_or_fraction, read_surface, summary, write_result
+from cchsal.cli.common import compute, method_options, percent_or_fraction, read_surface, summary, write_result
 from cchsal.errors import InputError
 
 # --------------------------------------------------------------------------- saliency
@@ -90,8 +90,9 @@ def _run_tiled(args, ui, out: str) -> int:
 def run_saliency(args, ui) -> int:
     from cchsal.diagnostics import result_warnings
 
-    out = args.output or f"{Path(args.input).stem}.saliency.ply"
+    out = args.output if args.output is not None else f"{Path(args.input).stem}.saliency.ply"
     check_output(out, [args.input])
+    method_options(args)  # options the method does not take, refused before any reading
     if args.tiles is not None or args.scheduler is not None or args.workers is not None:
         return _run_tiled(args, ui, out)
     t0 = time.perf_counter()
@@ -231,14 +232,18 @@ def add_sample(sub) -> None:
 
 
 def run_sample(args, ui) -> int:
+    from cchsal._validate import as_rng
     from cchsal.io import write
     from cchsal.sampling import sample_by_saliency, sample_count
 
     check_output(args.output, [args.input])
+    method_options(args)
     t0 = time.perf_counter()
     surface = read_surface(args.input, ui)
     with about("--keep"):
         sample_count(surface.n_points, args.keep)  # the fraction checked before the saliency is computed
+    with about("--seed", {"rng": "--seed"}):
+        as_rng(args.seed)
     result = compute(surface, args, ui)
     indices = sample_by_saliency(result.saliency, args.keep, mode=args.mode, rng=args.seed)
     kept = surface.subset(indices)

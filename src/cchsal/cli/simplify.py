@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -113,7 +114,7 @@ def _weights_kind(args) -> str:
         quantized = " or ".join(n for n, m in METHODS.items() if "quantization" in m.options)
         raise InputError(f"--quantization applies to --weights {quantized} only")
     expected = f"expected {', '.join(METHODS)}, none or a .npy file"
-    if kind == "file" and not Path(args.weights).is_file():
+    if kind == "file" and not os.path.lexists(args.weights):
         raise InputError(f"--weights {args.weights}: no such file ({expected})")
     if kind == "file" and Path(args.weights).suffix.lower() != ".npy":
         raise InputError(f"--weights {args.weights}: {expected}")
@@ -248,7 +249,7 @@ def run_metro(args, ui) -> int:
 
     a = read_mesh(args.a, ui)
     b = read_mesh(args.b, ui)
-    with ui.step("measuring"), about(f"{args.a} / {args.b}", ("samples",)):
+    with ui.step("measuring"), about(f"{args.a} / {args.b}", {"samples": "--samples", "rng": "--seed"}):
         result = metro(a.points, a.faces, b.points, b.faces, samples=args.samples, rng=args.seed)
     diagonal = result.diagonal
 

@@ -26,6 +26,40 @@ def file_error(path: str, problem: str) -> InputError:
     return InputError(f"{path}: {problem}")
 
 
+def check_input_file(path: str, *, allow_empty: bool = False) -> None:
+    """Refuse what is not a readable, non-empty regular file, before anything opens it.
+
+    A FIFO or a terminal would block the first read forever and a device such as
+    ``/dev/zero`` or ``/dev/urandom`` never ends; their size is 0, so they are told apart
+    from an empty file here.
+
+    Raises
+    ------
+    InputError
+        ``path`` does not exist, is a directory, is not a regular file (a FIFO, a socket,
+        a device), cannot be read, or is empty (unless ``allow_empty``).
+    """
+    import stat
+
+    try:
+        info = os.stat(path)
+    except FileNotFoundError:
+        raise file_error(path, "no such file") from None
+    except OSError as exc:
+        raise file_error(path, f"cannot read the file ({exc.strerror or exc})") from None
+    if stat.S_ISDIR(info.st_mode):
+        raise file_error(path, "is a directory, not a file")
+    if not stat.S_ISREG(info.st_mode):
+        kind = "a FIFO (named pipe)" if stat.S_ISFIFO(info.st_mode) else (
+            "a device" if stat.S_ISCHR(info.st_mode) or stat.S_ISBLK(info.st_mode) else
+            "a socket" if stat.S_ISSOCK(info.st_mode) else "not a regular file")  # fmt: skip
+        raise file_error(path, f"is {kind}, not a regular file; give a file")
+    if not os.access(path, os.R_OK):
+        raise file_error(path, "cannot read the file (permission denied)")
+    if info.st_size == 0 and not allow_empty:
+        raise file_error(path, "the file is empty")
+
+
 def suffix_of(path: str) -> str:
     """The lower-case suffix of ``path`` (``".ply"``), or ``""``."""
     return os.path.splitext(path)[1].lower()

@@ -47,6 +47,9 @@ def atomic_path(path: str):
     ------
     InputError
         ``path`` is a directory, its directory does not exist, or it cannot be created.
+    OSError
+        Writing or renaming failed (a full disk, an immutable target): ``filename`` is
+        ``path``.
     """
     temporary = _create_temporary(path)
     try:
@@ -54,9 +57,13 @@ def atomic_path(path: str):
         with open(temporary, "rb") as handle:
             os.fsync(handle.fileno())
         os.replace(temporary, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             os.unlink(temporary)
+        if isinstance(exc, OSError) and exc.errno is not None and exc.filename in (None, temporary):
+            # a full disk or an immutable target: name the file the user asked for, not
+            # the temporary one (or none at all: "No space left on device")
+            raise OSError(exc.errno, exc.strerror or str(exc), path) from exc
         raise
 
 

@@ -9,7 +9,7 @@ from typing import Callable
 import numpy as np
 
 from cchsal._validate import as_points, as_values, check_magnitude, one_of
-from cchsal.io._common import Parsed, file_error, suffix_of
+from cchsal.io._common import Parsed, check_input_file, file_error, suffix_of
 from cchsal.io.atomic import atomic_open
 from cchsal.io.columns import read_columns, write_rows
 from cchsal.io.las import read_las, write_las
@@ -81,17 +81,13 @@ def read(path, *, kind: str = "auto") -> Surface:
     one_of(kind, "kind", ("auto", "mesh", "points"))
     path = os.fspath(path)
     suffix = suffix_of(path)
-    if not os.path.exists(path):
-        raise file_error(path, "no such file")
-    if os.path.isdir(path):
-        raise file_error(path, "is a directory, not a file")
+    check_input_file(path, allow_empty=True)
     if suffix not in _READERS:
         raise file_error(
             path,
             f"unsupported file extension {suffix or '(none)'!r}; supported: {', '.join(READ_SUFFIXES)}",
         )
-    if os.path.getsize(path) == 0:
-        raise file_error(path, "the file is empty")
+    check_input_file(path)
     try:
         parsed = _READERS[suffix](path)
     except OSError as exc:

@@ -6,9 +6,9 @@ import os
 
 import numpy as np
 
-from cchsal.io._common import Parsed, file_error
+from cchsal.io._common import Parsed, check_input_file, file_error
 
-__all__ = ["read_npy", "map_npy", "read_values"]
+__all__ = ["read_npy", "map_npy", "read_values", "load_array"]
 
 
 def _npy_header(path: str):
@@ -39,6 +39,26 @@ def _npy_header(path: str):
             f"but the file holds {available:,} bytes of data",
         )
     return tuple(shape), dtype
+
+
+def load_array(path) -> np.ndarray:
+    """A numeric ``.npy`` array, its header checked against the file before it is read.
+
+    Never unpickles: object arrays are refused from the header.
+
+    Raises
+    ------
+    cchsal.InputError
+        Not a readable regular file, not a ``.npy`` file, a header that disagrees with the
+        file's size, or a dtype that is not numbers. The message starts with the path.
+    """
+    path = os.fspath(path)
+    check_input_file(path)
+    _npy_header(path)
+    try:
+        return np.load(path, allow_pickle=False)
+    except (ValueError, OSError, EOFError) as exc:
+        raise file_error(path, f"not a readable .npy file ({exc})") from None
 
 
 def read_npy(path: str) -> Parsed:
@@ -106,8 +126,7 @@ def read_values(path, n_points: int, *, name: str = "values", non_negative: bool
     array([0., 1., 2.])
     """
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise file_error(path, "no such file")
+    check_input_file(path)
     shape, dtype = _npy_header(path)
     if len(shape) == 2 and shape[1] == 1:
         shape = shape[:1]
