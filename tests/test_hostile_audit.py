@@ -167,3 +167,194 @@ def test_a_negative_seed_names_the_option(mesh_file, tmp_path, capsys):
     assert _error(capsys) == "cchsal: error: --seed: rng must be a seed >= 0; got -1"
     assert main(["sample", str(mesh_file), "-o", str(tmp_path / "k.ply"), "--keep", "10%", "--seed", "-1", "--quiet"]) == 1
     assert _error(capsys) == "cchsal: error: --seed: rng must be a seed >= 0; got -1"
+
+
+# ---------------------------------------------------------------------------- the pair budget
+
+
+def _sphere_cloud(n, seed=0):
+    points = np.random.default_rng(seed).normal(size=(n, 3))
+    return points / np.linalg.norm(points, axis=1)[:, None]
+
+
+@pytest.mark.parametrize("n, radius, tolerance", [(3000, 0.2, 0.0), (3000, 5.0, 0.0), (40_000, 0.1, 0.1), (40_000, 0.5, 0.05)])
+def test_estimate_pairs_against_the_exact_count(n, radius, tolerance):
+    from cchsal.neighbors import estimate_pairs, neighbor_counts
+
+    points = _sphere_cloud(n)
+    exact = float(neighbor_counts(points, radius).sum())
+    assert abs(estimate_pairs(points, radius) - exact) <= tolerance * exact
+    # from a uniform sample of a cloud 10x larger: ~100x the pairs
+    assert abs(estimate_pairs(points, radius, n_total=10 * n) / (100 * exact) - 1.0) <= max(tolerance, 0.01)
+
+
+def test_a_million_points_in_a_radius_beyond_the_model_are_refused():
+    """The brief's case: 1M points, radius 10x the model, 1e12 pairs; it ran for hours and
+    ignored SIGTERM (the kernel holds the main thread): refused now from an estimate."""
+    from cchsal.neighbors import check_pairs
+
+    points = _sphere_cloud(1_000_000)
+    with pytest.raises(ValueError, match=r"^radius 34\.64 \(10 x the bounding-box diagonal\) puts about 1e\+12 neighbor pairs"):
+        check_pairs(points, 10 * np.linalg.norm(points.max(0) - points.min(0)))
+    check_pairs(points, 0.04 * 3.46)  # the paper's radius: ~6e9 pairs, seconds
+
+
+@pytest.fixture
+def small_budget(monkeypatch):
+    monkeypatch.setenv("CCHSAL_MAX_PAIRS", "1e5")  # 2000 points hold 4e6 pairs at most
+
+
+def _no_curvature(monkeypatch):
+    import cchsal.curvature as curvature
+
+    def fail(*args, **kwargs):
+        raise AssertionError("the curvature was computed before the radius was checked")
+
+    monkeypatch.setattr(curvature, "gaussian_curvature", fail)
+    monkeypatch.setattr(curvature, "mean_curvature", fail)
+
+
+def test_every_entry_point_checks_the_budget_before_the_work(small_budget, monkeypatch):
+    import cchsal
+    from cchsal.cch import cch_histogram
+
+    points = _sphere_cloud(2000)
+    values = points[:, 0].copy()
+    huge = 20.0
+    calls = {
+        "cch_saliency": lambda: cchsal.cch_saliency(points, values, radius=huge),
+        "cch_histogram": lambda: cch_histogram(points, values, radius=huge),
+        "regional": lambda: cchsal.regional_cch_saliency(points, values, radius=huge),
+        "regional spread": lambda: cchsal.regional_cch_saliency(points, values, radius=0.05, spread=200),
+        "lee": lambda: cchsal.lee_saliency(points, values, eps=1.0),
+        "keypoints": lambda: cchsal.keypoints(points, values, count=5, radius=huge),
+        "keypoints smoothing": lambda: cchsal.keypoints(points, values, count=5, radius=0.1, smoothing=huge),
+    }
+    _no_curvature(monkeypatch)
+    calls.update({
+        "saliency cch": lambda: cchsal.saliency(points, method="cch", radius_fraction=10),
+        "saliency cch spread": lambda: cchsal.saliency(points, method="cch", spread=100),
+        "saliency cch-paper": lambda: cchsal.saliency(points, method="cch-paper", radius=huge),
+        "saliency lee": lambda: cchsal.saliency(points, method="lee", eps=1.0),
+        "tiled": lambda: cchsal.tiled_cch_saliency(points, values, radius=huge, tiles=2, scheduler="sync"),
+    })  # fmt: skip
+    for name, call in calls.items():
+        with pytest.raises(ValueError, match="neighbor pairs in the balls of 2,000 points") as caught:
+            call()
+        assert "CCHSAL_MAX_PAIRS=" in str(caught.value), name
+    monkeypatch.setenv("CCHSAL_MAX_PAIRS", "inf")  # lifted: the same call runs
+    assert cchsal.cch_saliency(points, values, radius=huge).shape == (2000,)
+
+
+@pytest.mark.parametrize(
+    "argv, option",
+    [(["info"], "--radius-frac"), (["saliency", "-o", "OUT/s.npy", "--spread", "100"], "--spread"),
+     (["saliency", "-o", "OUT/s.npy", "--method", "cch-paper", "--radius", "20"], "--radius"),
+     (["saliency", "-o", "OUT/s.npy", "--tiles", "2", "--scheduler", "sync"], "--radius-frac"),
+     (["keypoints", "-o", "OUT/k.npy", "--count", "5", "--radius", "20"], "--radius")],
+)  # fmt: skip
+def test_the_cli_refuses_a_radius_beyond_the_budget(small_budget, tmp_path, capsys, argv, option):
+    source = tmp_path / "in.npy"
+    np.save(source, _sphere_cloud(2000))
+    extra = ["--radius-frac", "10"] if option == "--radius-frac" else []
+    args = [argv[0], str(source), *[a.replace("OUT", str(tmp_path)) for a in argv[1:]], *extra]
+    assert main([*args, "--quiet"]) == 1
+    assert _error(capsys).startswith(f"cchsal: error: {option}: ")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["in.npy"]
+
+
+@pytest.mark.parametrize("text", ["abc", "0", "-5", "nan"])
+def test_a_bad_pair_budget_variable_is_named(monkeypatch, text):
+    from cchsal.neighbors import max_pairs
+
+    monkeypatch.setenv("CCHSAL_MAX_PAIRS", text)
+    with pytest.raises(ValueError, match="CCHSAL_MAX_PAIRS must be a number > 0"):
+        max_pairs()
+
+
+def test_an_overflowing_lambda_names_the_option(mesh_file, tmp_path, capsys):
+    """--lam 1e308 printed numpy's RuntimeWarning and blamed the mesh ('weights has 12 NaN ...')."""
+    out = tmp_path / "m.ply"
+    argv = ["simplify", str(mesh_file), "-o", str(out), "--faces", "100", "--weight-mode", "paper", "--lam", "1e308"]
+    assert main([*argv, "--quiet"]) == 1
+    line = _error(capsys)
+    assert line.startswith("cchsal: error: --lam: lam 1e+308 x the largest saliency") and "RuntimeWarning" not in line
+    assert not out.exists()
+
+
+def test_a_read_only_target_is_not_replaced(tmp_path, monkeypatch):
+    """The atomic rename replaced a file the user had made read-only (open() would refuse)."""
+    from cchsal.io import write
+
+    target = tmp_path / "keep.npy"
+    target.write_bytes(b"precious")
+    target.chmod(0o444)
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: False if os.fspath(p) == str(target) else real_access(p, mode))
+    with pytest.raises(InputError, match="keep.npy: the file exists and is read-only"):
+        write(target, POINTS)
+    assert target.read_bytes() == b"precious"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["keep.npy"]
+
+
+@pytest.mark.skipif(not os.path.exists("/dev/null"), reason="POSIX devices")
+def test_a_device_as_output_is_refused(tmp_path):
+    """-o a symlink to /dev/null.npy: the rename would have replaced the link with a file."""
+    from cchsal.io import write
+
+    link = tmp_path / "sink.npy"
+    link.symlink_to("/dev/null")
+    with pytest.raises(InputError, match="sink.npy: exists and is not a regular file"):
+        write(link, POINTS)
+    assert link.is_symlink()
+
+
+def test_a_refused_experiment_leaves_no_folder_and_names_the_flag(tmp_path, capsys):
+    """--out was created before the flags were checked (an empty folder stayed), and a bad
+    --models was blamed on --out."""
+    out = tmp_path / "report"
+    assert main(["experiment", "registration", "--quick", "--out", str(out), "--trials", "0", "--quiet"]) == 1
+    assert _error(capsys).startswith("cchsal: error: --trials: ")
+    assert main(["experiment", "simplification", "--quick", "--out", str(out), "--models", "dragon", "--quiet"]) == 1
+    assert _error(capsys) == "cchsal: error: dragon: not one of cow, bunny, horse and no such file"
+    assert not out.exists()
+    kept = tmp_path / "mine"
+    kept.mkdir()
+    assert main(["experiment", "simplification", "--quick", "--out", str(kept), "--targets", "0", "--quiet"]) == 1
+    assert kept.is_dir()  # a folder that was there before stays
+
+
+def test_an_unwritable_output_is_refused_before_the_work(mesh_file, tmp_path, monkeypatch, capsys):
+    """A read-only folder or target was found out by the atomic write, after the whole run."""
+    folder = tmp_path / "locked"
+    folder.mkdir()
+    real_access = os.access
+    monkeypatch.setattr(os, "access", lambda p, mode: False if os.fspath(p) == str(folder) else real_access(p, mode))
+    _no_curvature(monkeypatch)
+    assert main(["saliency", str(mesh_file), "-o", str(folder / "s.npy"), "--quiet"]) == 1
+    assert _error(capsys) == f"cchsal: error: {folder / 's.npy'}: cannot write in the folder {folder} (permission denied)"
+
+
+def test_an_interrupt_stops_the_kernel_threads_at_the_next_task():
+    """Ctrl-C (and SIGTERM, which the CLI turns into one) reached the main thread while the
+    worker threads went on through every remaining task of the pass before it took effect."""
+    import signal
+    import threading
+    import time
+
+    from cchsal._threads import run_tasks
+
+    calls = []
+
+    def kernel(start, stop):
+        calls.append(start)
+        time.sleep(0.2)
+
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_tasks(kernel, np.arange(41), 2, ())
+    finally:
+        timer.cancel()
+    assert len(calls) < 20  # 40 before: the interrupt waited for all of them

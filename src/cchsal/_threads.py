@@ -13,6 +13,7 @@ the same result for any split and any number of threads.
 from __future__ import annotations
 
 import itertools
+import threading
 
 import numba
 import numpy as np
@@ -64,12 +65,17 @@ def run_tasks(kernel, bounds, workers: int, arguments: tuple, per_worker: tuple 
     ------
     Exception
         Whatever a kernel call raises, re-raised in the calling thread.
+    KeyboardInterrupt
+        Ctrl-C, or SIGTERM/SIGHUP under :func:`cchsal._signals.terminate_like_interrupt`,
+        while the threads run: no thread starts another task, so the interrupt waits for
+        the tasks under way only (1/16 of a thread's share), not for the whole pass.
     """
     tasks = len(bounds) - 1
+    stop = threading.Event()
 
     def work(worker: int) -> None:
         own = tuple(a[worker] for a in per_worker)
-        while True:
+        while not stop.is_set():
             task = next(counter)
             if task >= tasks:
                 return
@@ -82,5 +88,9 @@ def run_tasks(kernel, bounds, workers: int, arguments: tuple, per_worker: tuple 
     from concurrent.futures import ThreadPoolExecutor
 
     with ThreadPoolExecutor(workers) as pool:
-        for done in [pool.submit(work, w) for w in range(workers)]:
-            done.result()
+        try:
+            for done in [pool.submit(work, w) for w in range(workers)]:
+                done.result()
+        except BaseException:  # the interrupt (or a kernel's error): the others stop too
+            stop.set()
+            raise

@@ -51,7 +51,7 @@ from cchsal._resources import check_allocation
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values, bbox_diagonal, one_of, percentile_pair, positive_int
 from cchsal.defaults import CLIP_PERCENTILES, RADIUS_FRACTION
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_radius, forward_candidate_ranges, locality_order
+from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_pairs, check_radius, forward_candidate_ranges, locality_order
 
 QUANTIZATIONS = ("uniform", "clipped")
 #: Below this many (center, neighbor) combinations the per-thread histograms are int32.
@@ -778,6 +778,7 @@ def _prepare(points, curvature, radius, bins, quantization, clip_percentiles):
                 "give radius explicitly"
             )
     radius = check_radius(radius)
+    check_pairs(points, radius)  # before any pass: a radius far beyond the spacing is N^2
     bins = bins_for(points.shape[0]) if bins is None else check_bins(bins)
     point_bins = quantize(curvature, bins, quantization=quantization, clip_percentiles=clip_percentiles)
     return points, radius, bins, point_bins

@@ -97,3 +97,11 @@ SIMPLIFY_WEIGHTS_CLI = DEFAULT_METHOD
 #: saliency (what the command is for).
 RENDER_SCALAR_LIBRARY = None
 RENDER_SCALAR_CLI = "saliency"
+#: Most neighbor pairs (ordered, each point with itself included) one pass over every ball
+#: may visit before a radius is refused (`cchsal.neighbors.check_pairs`): about 4 minutes per
+#: pass at the ~0.9e9 pairs/s of the CCH kernel on this project's 2-core machine (the
+#: regional default makes three passes), and 3.4x the 5.9e10 pairs of 10M points at the
+#: paper's r = 4 % / 4 (docs/scaling.md's largest run is 10M points at r = 1 %). 1M points in
+#: a radius beyond the model (1e12 pairs: hours) are refused in a fraction of a second.
+#: The environment variable CCHSAL_MAX_PAIRS overrides it (a number; "inf" for no limit).
+MAX_PAIRS = 2e11

@@ -37,7 +37,7 @@ from numba import njit, prange
 import cchsal._optional as extras
 from cchsal._validate import as_faces, as_points, as_values, positive, positive_int
 from cchsal.defaults import NMS_RADIUS_SPACINGS
-from cchsal.neighbors import build_grid, candidate_ranges, check_radius
+from cchsal.neighbors import build_grid, candidate_ranges, check_pairs, check_radius
 from cchsal.smooth import gaussian_smooth
 
 __all__ = [
@@ -344,6 +344,10 @@ def keypoints(
         radius = NMS_RADIUS_SPACINGS * spacing
     else:
         radius = check_radius(radius)
+        check_pairs(points, radius)  # before the saliency: the suppression visits every pair
+    if smoothing is not None:
+        ball = SMOOTHING_TRUNCATE * positive(smoothing, "smoothing")
+        check_pairs(points, ball, "smoothing", label=f"smoothing {smoothing:g} (its ball: {SMOOTHING_TRUNCATE:g} x smoothing = {ball:.4g})")
     if threshold is not None:
         if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real):
             raise TypeError(f"threshold must be a number; got {type(threshold).__name__}")

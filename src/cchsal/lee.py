@@ -47,7 +47,7 @@ from numba import njit, prange
 
 from cchsal._validate import as_points, as_values, bbox_diagonal, positive
 from cchsal.defaults import LEE_EPS_FRACTION, LEE_SCALES
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges
+from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_pairs
 
 __all__ = ["lee_saliency", "lee_default_eps", "gaussian_difference", "local_maxima", "suppress", "TIE_TOLERANCE"]
 
@@ -508,7 +508,9 @@ def lee_saliency(points, mean_curvature, *, eps=None, scales=LEE_SCALES) -> np.n
             )
     eps = positive(eps, "eps")
     sigmas = multipliers * eps
-    grid = build_grid(points, 4.0 * float(sigmas.max()))
+    ball = 4.0 * float(sigmas.max())
+    check_pairs(points, ball, "eps", label=f"eps {eps:.4g} (the largest scale's ball: 4 x {multipliers.max():g} x eps = {ball:.4g})")
+    grid = build_grid(points, ball)
     differences = gaussian_difference(points, curvature, sigmas, grid=grid)
     # local maxima of the normalized maps: normalize first so that both tests see the
     # same values (rounding can merge near-equal raw values into a tie)

@@ -52,7 +52,7 @@ from typing import Callable
 import numpy as np
 
 from cchsal._validate import MAX_COORDINATE, as_points, as_values, bbox_diagonal, one_of, positive
-from cchsal.neighbors import check_radius
+from cchsal.neighbors import check_pairs, check_radius
 from cchsal.curvature import GAUSSIAN_METHODS as GAUSSIAN_ESTIMATORS
 from cchsal.curvature import MEAN_METHODS as MEAN_ESTIMATORS
 from cchsal.defaults import CLIP_PERCENTILES, DEFAULT_QUANTIZATION, LEE_SCALES, RADIUS_FRACTION, SPREAD_FRACTION
@@ -252,6 +252,25 @@ def _radius(points, radius, radius_fraction):
     return radius
 
 
+def _check_balls(points, radius, radius_fraction, spread=None) -> None:
+    """The pair budget of the CCH balls (and the spread's), before the curvature is computed."""
+    from cchsal.smooth import SMOOTH_CUTOFF
+
+    points = as_points(points)
+    try:
+        r = _radius(points, radius, radius_fraction)
+    except ValueError:
+        return  # all points equal: the steps after name the problem in their own words
+    if radius is not None:
+        check_pairs(points, r, "radius")
+    else:
+        fraction = RADIUS_FRACTION if radius_fraction is None else radius_fraction
+        check_pairs(points, r, "radius_fraction", label=f"radius_fraction {fraction:g} (r = {r:.4g})")
+    if spread is not None and SMOOTH_CUTOFF * spread > 1.0:
+        ball = SMOOTH_CUTOFF * spread * r
+        check_pairs(points, ball, "spread", label=f"spread {spread:g} (its ball: {SMOOTH_CUTOFF:g} x spread x r = {ball:.4g})")
+
+
 def cch(
     points,
     faces=None,
@@ -296,6 +315,7 @@ def cch(
     from cchsal.regional import regional_cch_saliency
 
     _check_cch_options(radius, radius_fraction, bins, quantization, spread)
+    _check_balls(points, radius, radius_fraction, spread)
     timings = {}
     t0 = time.perf_counter()
     values, curvature_method = curvature_values(points, faces, curvature, kind="gaussian", method="CCH saliency")
@@ -357,6 +377,7 @@ def cch_paper(
     from cchsal.cch import bins_for, cch_saliency
 
     _check_cch_options(radius, radius_fraction, bins, quantization)
+    _check_balls(points, radius, radius_fraction)
     timings = {}
     t0 = time.perf_counter()
     values, curvature_method = curvature_values(points, faces, curvature, kind="gaussian", method="CCH saliency")
@@ -370,6 +391,21 @@ def cch_paper(
     timings["saliency"] = time.perf_counter() - t0
     parameters = {"radius": float(radius), "bins": int(bins), "quantization": quantization}
     return SaliencyResult(s, values, "cch-paper", curvature_method, parameters, timings)
+
+
+def _check_lee_balls(points, eps, scales) -> None:
+    """Lee's largest ball against the pair budget, before the curvature is computed."""
+    from cchsal.lee import lee_default_eps
+
+    points = as_points(points)
+    try:
+        largest = max(float(s) for s in scales)
+    except (TypeError, ValueError):
+        return  # lee_saliency names what is wrong with the scales
+    base = lee_default_eps(points) if eps is None else eps
+    if base > 0 and largest > 0:
+        ball = 4.0 * largest * base
+        check_pairs(points, ball, "eps", label=f"eps {base:.4g} (the largest scale's ball: 4 x {largest:g} x eps = {ball:.4g})")
 
 
 def lee(points, faces=None, *, curvature="auto", eps: float | None = None, scales=LEE_SCALES) -> SaliencyResult:
@@ -398,6 +434,7 @@ def lee(points, faces=None, *, curvature="auto", eps: float | None = None, scale
     from cchsal.lee import lee_default_eps, lee_saliency
 
     positive(eps, "eps", allow_none=True)  # before the curvature is computed
+    _check_lee_balls(points, eps, scales)
     timings = {}
     t0 = time.perf_counter()
     values, curvature_method = curvature_values(points, faces, curvature, kind="mean", method="Lee saliency")

@@ -173,6 +173,140 @@ def check_radius(radius, name: str = "radius") -> float:
     return radius
 
 
+# --------------------------------------------------------------------------- the pair budget
+
+#: Centers and neighbors drawn for :func:`estimate_pairs`: 4e6 distances, ~30 ms in NumPy.
+_ESTIMATE_CENTERS = 1000
+_ESTIMATE_NEIGHBORS = 4000
+#: The environment variable that overrides :data:`cchsal.defaults.MAX_PAIRS`.
+MAX_PAIRS_VARIABLE = "CCHSAL_MAX_PAIRS"
+
+
+def estimate_pairs(points, radius, *, n_total: int | None = None) -> float:
+    """Estimated number of ordered pairs ``(i, j)`` with ``|p_i - p_j| <= radius``, i = j included.
+
+    What one pass over every ball (a histogram, a co-occurrence sum, a Gaussian filter, a
+    neighbor count) visits. Exact for up to 4000 points; above, the fraction of close
+    pairs between 1000 random centers and 4000 random neighbors, times ``n**2`` (about 30
+    ms, deterministic; the relative error is about ``1 / sqrt(hits)``, under 5 % whenever
+    the estimate is near a limit worth checking).
+
+    Parameters
+    ----------
+    points : (m, 3) float
+        The cloud, or a uniform sample of it when ``n_total`` is given.
+    radius : float
+        > 0.
+    n_total : int, optional
+        The size of the whole cloud ``points`` is a sample of (the tiled engine's scan).
+
+    Returns
+    -------
+    float
+
+    Raises
+    ------
+    ValueError, TypeError
+        Points not (m, 3) finite numbers, a radius that :func:`check_radius` refuses.
+    """
+    points = as_points(points)
+    radius = check_radius(radius)
+    m = len(points)
+    n = m if n_total is None else positive_int(n_total, "n_total")
+    if m <= _ESTIMATE_NEIGHBORS:
+        centers = neighbors = points
+    else:
+        rng = np.random.default_rng(0)
+        centers = points[rng.choice(m, _ESTIMATE_CENTERS, replace=False)]
+        neighbors = points[rng.choice(m, _ESTIMATE_NEIGHBORS, replace=False)]
+    r2 = radius * radius
+    hits = 0
+    for start in range(0, len(centers), 250):
+        block = centers[start : start + 250]
+        d2 = np.zeros((len(block), len(neighbors)))
+        for axis in range(3):
+            d2 += np.subtract.outer(block[:, axis], neighbors[:, axis]) ** 2
+        hits += int(np.count_nonzero(d2 <= r2))
+    return hits * (n / len(centers)) * (n / len(neighbors))
+
+
+def max_pairs() -> float:
+    """The pair budget: ``CCHSAL_MAX_PAIRS`` if set, else :data:`cchsal.defaults.MAX_PAIRS`.
+
+    Raises
+    ------
+    ValueError
+        ``CCHSAL_MAX_PAIRS`` is not a number > 0 (``inf`` turns the check off).
+    """
+    import os
+
+    from cchsal.defaults import MAX_PAIRS
+
+    text = os.environ.get(MAX_PAIRS_VARIABLE)
+    if text is None or not text.strip():
+        return float(MAX_PAIRS)
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not value > 0:
+        raise ValueError(f"{MAX_PAIRS_VARIABLE} must be a number > 0 (or inf); got {text!r}")
+    return value
+
+
+#: Pairs per second of one pass, for the time the refusal quotes: the CCH kernel's ~0.9e9 on
+#: this project's 2-core machine (README, 1M points at r = 4 %), rounded.
+_PAIRS_PER_SECOND = 1e9
+
+
+def check_pairs(points, radius, name: str = "radius", *, n_total: int | None = None, label: str | None = None) -> None:
+    """Refuse a ball radius whose passes would visit more than :func:`max_pairs` pairs.
+
+    Called before the slow work: a radius far beyond the point spacing (``--radius-frac
+    10`` on a million points: 1e12 pairs, hours, in a numba kernel that holds the process
+    so that even Ctrl-C waits for it) ends in a fraction of a second, with the estimate.
+
+    Parameters
+    ----------
+    points : (m, 3) float
+        As in :func:`estimate_pairs`.
+    radius : float
+    name : str
+        The argument at fault; the message starts with it (and with ``label``, default
+        ``"<name> <radius>"``).
+    n_total : int, optional
+        As in :func:`estimate_pairs`.
+    label : str, optional
+        How the radius came about, e.g. ``"spread 8 (a ball of 2 x 8 x r = 5.5)"``.
+
+    Raises
+    ------
+    ValueError
+        The estimate exceeds the budget (the message gives it, the neighbors per point, the
+        time a pass would take and how to lift the limit); what :func:`estimate_pairs` and
+        :func:`max_pairs` raise.
+    """
+    points = as_points(points)
+    n = len(points) if n_total is None else positive_int(n_total, "n_total")
+    limit = max_pairs()
+    if float(n) * n <= limit:
+        return
+    estimate = estimate_pairs(points, radius, n_total=n_total)
+    if estimate <= limit:
+        return
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    diagonal = float(np.linalg.norm(hi - lo))
+    relative = f" ({radius / diagonal:.3g} x the bounding-box diagonal)" if diagonal > 0 else ""
+    label = f"{name} {radius:.4g}{relative}" if label is None else label
+    minutes = estimate / _PAIRS_PER_SECOND / 60.0
+    raise ValueError(
+        f"{label} puts about {estimate:.2g} neighbor pairs in the balls of {n:,} points "
+        f"({estimate / n:,.0f} per point), more than the limit of {limit:.2g}: a pass over them would "
+        f"take about {minutes:,.0f} min at {_PAIRS_PER_SECOND:.0g} pairs/s; give a smaller {name}, or set "
+        f"{MAX_PAIRS_VARIABLE}={estimate:.2g} to run it anyway"
+    )
+
+
 def build_grid(points, radius) -> RadiusGrid:
     """Sort ``points`` into the row grid for balls of radius ``radius``.
 

@@ -47,7 +47,7 @@ from numba import njit
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values, one_of
 from cchsal.defaults import CLIP_PERCENTILES, SPREAD_FRACTION
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_radius, forward_candidate_ranges
+from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_pairs, check_radius, forward_candidate_ranges
 from cchsal.smooth import SMOOTH_CUTOFF, center_positions, count_bound_of, fixed_point_bits, gaussian_smooth
 
 __all__ = ["cooccurrence_sum", "pair_information", "regional_cch_saliency"]
@@ -413,6 +413,10 @@ def regional_cch_saliency(
                 "give radius explicitly"
             )
     radius = check_radius(radius)
+    check_pairs(points, radius)  # before any pass: the three walks each visit every pair
+    if SMOOTH_CUTOFF * spread > 1.0:
+        ball = SMOOTH_CUTOFF * spread * radius
+        check_pairs(points, ball, "spread", label=f"spread {spread:g} (its ball: {SMOOTH_CUTOFF:g} x spread x r = {ball:.4g})")
     bins = bins_for(n) if bins is None else check_bins(bins)
     point_bins = quantize(curvature, bins, quantization=quantization, clip_percentiles=clip_percentiles)
     # one row grid for the three walks (the histogram of eq. 1, the ball means, the

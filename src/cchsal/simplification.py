@@ -269,7 +269,11 @@ def _rank_weights(values, cap, start_percentile, reduction):
 
 def _eq7(values, lam, alpha_percentile):
     alpha = np.percentile(values, alpha_percentile)
-    return np.where(values >= alpha, lam * values, values)
+    with np.errstate(over="ignore"):
+        weights = np.where(values >= alpha, lam * values, values)
+    if not np.isfinite(weights).all():  # a RuntimeWarning, then "weights has NaN" far away
+        raise ValueError(f"lam {lam:g} x the largest saliency {float(np.max(values)):g} overflows float64; give a smaller lam")
+    return weights
 
 
 # --------------------------------------------------------------------------- quadrics

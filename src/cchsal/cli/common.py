@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 import time
 from pathlib import Path
@@ -108,18 +109,23 @@ def about(subject, options=None):
     code 1. ``options`` maps the library's keyword names to the CLI options they come
     from (``{"target_faces": "--faces"}``; a sequence means the same names,
     ``count`` from ``--count``): a message about one of them names the option instead.
-    An InputError that already starts with its subject passes through unchanged.
+    An InputError that already starts with its subject passes through unchanged; with
+    ``subject=None`` every InputError does (it names its file: an experiment's model),
+    and other errors not about one of ``options`` name no subject.
     """
     if options is not None and not isinstance(options, dict):
         options = {name: f"--{name.replace('_', '-')}" for name in options}
-    subject = str(subject)
     try:
         yield
     except (ValueError, TypeError) as exc:
         first = str(exc).split(" ", 1)[0]
-        blamed = (options or {}).get(first, subject)
-        if isinstance(exc, InputError) and str(exc).startswith(blamed):
+        blamed = (options or {}).get(first, None if subject is None else str(subject))
+        if blamed is None and isinstance(exc, InputError):
             raise
+        if isinstance(exc, InputError) and str(exc).startswith(str(blamed)):
+            raise
+        if blamed is None:
+            raise InputError(str(exc)) from exc
         raise Blame(blamed, exc) from exc
 
 
@@ -194,6 +200,11 @@ def check_output(out: str, inputs, suffixes=None, expected: str | None = None) -
             raise InputError(f"{out}: the output would overwrite the input; choose another -o")
     if target.parent and not target.parent.exists():
         raise InputError(f"{out}: the folder {target.parent} does not exist")
+    # what the atomic write would find out only after the work: say it before
+    if target.parent.is_dir() and not os.access(target.parent, os.W_OK | os.X_OK):
+        raise InputError(f"{out}: cannot write in the folder {target.parent} (permission denied)")
+    if target.is_file() and not os.access(target, os.W_OK):
+        raise InputError(f"{out}: the file exists and is read-only; remove it or choose another name")
     if suffixes is None and suffix not in WRITE_SUFFIXES:
         raise InputError(f"{out}: unsupported output extension {suffix or '(none)'!r}; supported: {', '.join(WRITE_SUFFIXES)}")
 

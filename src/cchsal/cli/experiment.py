@@ -3,9 +3,29 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import shutil
 from pathlib import Path
 
 from cchsal.cli.common import EXIT_INTERNAL, EXIT_OK, Parser, about, command, percent_or_fraction, stderr_progress
+
+
+@contextlib.contextmanager
+def _output_folder(path):
+    """A folder this run creates is removed again when the run fails or is interrupted.
+
+    The experiments create ``--out`` before they check their inputs and write into it as
+    they go: a refused flag left an empty folder, Ctrl-C a half-filled one. A folder that
+    existed before is left as it is (its files are the user's).
+    """
+    existed = os.path.lexists(path)
+    try:
+        yield
+    except BaseException:
+        if not existed and os.path.isdir(path):
+            shutil.rmtree(path, ignore_errors=True)
+        raise
 
 
 def _say_result(ui, result) -> int:
@@ -45,7 +65,7 @@ def add_experiment_registration(experiments) -> None:
 def run_experiment_registration(args, ui) -> int:
     from cchsal.experiments.registration import run_registration_experiment
 
-    with about("--out", ("fractions", "trials")):
+    with about(None, ("fractions", "trials")), _output_folder(args.out):
         result = run_registration_experiment(
             models=args.models, out_dir=args.out, fractions=args.fractions, quick=args.quick,
             trials=args.trials, seed=args.seed, plots=not args.no_plots, progress=stderr_progress(args),
@@ -82,7 +102,7 @@ def add_experiment_simplification(experiments) -> None:
 def run_experiment_simplification(args, ui) -> int:
     from cchsal.experiments.simplification import run_simplification_experiment
 
-    with about("--out", ("targets",)):
+    with about(None, ("targets",)), _output_folder(args.out):
         result = run_simplification_experiment(
             models=args.models, out_dir=args.out, targets=args.targets, quick=args.quick, seed=args.seed,
             renders=not args.no_renders, progress=stderr_progress(args),
@@ -113,7 +133,8 @@ def add_experiment_methods(experiments) -> None:
 def run_experiment_methods(args, ui) -> int:
     from cchsal.experiments.methods import run_methods_experiment
 
-    result = run_methods_experiment(args.out, quick=args.quick, progress=stderr_progress(args))
+    with _output_folder(args.out):
+        result = run_methods_experiment(args.out, quick=args.quick, progress=stderr_progress(args))
     return _say_result(ui, result)
 
 
@@ -168,7 +189,8 @@ def add_reproduce(sub) -> None:
 def run_reproduce(args, ui) -> int:
     from cchsal.experiments.reproduce import reproduce
 
-    results = reproduce(args.out, quick=args.quick, only=args.only, progress=stderr_progress(args))
+    with _output_folder(args.out):
+        results = reproduce(args.out, quick=args.quick, only=args.only, progress=stderr_progress(args))
     failed = [r for r in results if r.status != "ok"]
     for r in results:
         ui.say(f"{r.name:9s} {r.status}  ({r.seconds:.1f} s)")

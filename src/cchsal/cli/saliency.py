@@ -127,14 +127,20 @@ def add_info(sub) -> None:
 def run_info(args, ui) -> int:
     from cchsal._validate import bbox_diagonal
     from cchsal.cch import bins_for
+    from cchsal.defaults import RADIUS_FRACTION
     from cchsal.io import mesh_problems
     from cchsal.methods import cch_radius
-    from cchsal.neighbors import neighbor_counts
+    from cchsal.neighbors import check_pairs, neighbor_counts
 
     surface = read_surface(args.input, ui)
     points = surface.points
     with about(args.input, OPTION_OF):
         radius = cch_radius(points, radius=args.radius, radius_fraction=args.radius_frac)
+        if args.radius is not None:
+            check_pairs(points, radius, "radius")
+        else:
+            fraction = RADIUS_FRACTION if args.radius_frac is None else args.radius_frac
+            check_pairs(points, radius, "radius_fraction", label=f"radius_fraction {fraction:g} (r = {radius:.4g})")
     lo, hi = points.min(axis=0), points.max(axis=0)
     print(f"file        {surface.path}")
     print(f"points      {len(points):,}")

@@ -23,6 +23,12 @@ def _create_temporary(path: str) -> str:
         raise file_error(path, "is a directory; give a file name to write")
     if not os.path.isdir(directory):
         raise file_error(path, f"cannot write: the directory {directory} does not exist")
+    if os.path.lexists(path) and not os.path.isfile(path):
+        # a FIFO, a device, a symlink to one: the rename would replace the special file
+        raise file_error(path, "exists and is not a regular file; give a file name to write")
+    if os.path.isfile(path) and not os.access(path, os.W_OK):
+        # a plain open() would refuse it; the rename would replace it behind the user's back
+        raise file_error(path, "the file exists and is read-only; remove it or choose another name")
     while True:
         temporary = os.path.join(directory, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
         try:

@@ -41,6 +41,7 @@ from cchsal._validate import one_of, percentile_pair, positive, positive_int
 from cchsal.cch import QUANTIZATIONS, bins_for, check_bins, histogram_totals, saliency_from_sums
 from cchsal.curvature import MIN_BALL_POINTS, MIN_FIT_POINTS, spacing_sampling
 from cchsal.defaults import CLIP_PERCENTILES, RADIUS_FRACTION, SPREAD_FRACTION
+from cchsal.neighbors import check_pairs
 from cchsal.regional import pair_information
 from cchsal.smooth import SMOOTH_CUTOFF
 from cchsal.errors import InputError
@@ -334,6 +335,7 @@ def tiled_cch(
             raise ValueError("give radius or radius_fraction, not both")
         radius_fraction = positive(radius_fraction, "radius_fraction")
     spread = float(spread) if method == "cch" else 0.0
+    given_radius = radius is not None
     timings = {}
     started = time.perf_counter()
     src = open_source(source)
@@ -380,6 +382,17 @@ def tiled_cch(
                     "give radius explicitly"
                 )
         radius = float(radius)
+        # the pair budget from the scan's sample, before any tile is written
+        if given_radius:
+            check_pairs(scan.sample, radius, "radius", n_total=n)
+        else:
+            fraction = RADIUS_FRACTION if radius_fraction is None else radius_fraction
+            check_pairs(scan.sample, radius, "radius_fraction", n_total=n,
+                        label=f"radius_fraction {fraction:g} (r = {radius:.4g})")  # fmt: skip
+        if method == "cch" and SMOOTH_CUTOFF * spread > 1.0:
+            ball = SMOOTH_CUTOFF * spread * radius
+            check_pairs(scan.sample, ball, "spread", n_total=n,
+                        label=f"spread {spread:g} (its ball: {SMOOTH_CUTOFF:g} x spread x r = {ball:.4g})")  # fmt: skip
         bins = bins_for(n) if bins is None else int(bins)
         sigma = spread * radius
         grid_radius = max(radius, SMOOTH_CUTOFF * sigma)  # the untiled regional CCH's grid
