@@ -312,4 +312,4 @@ def test_experiment_inputs_are_checked_before_it_runs(tmp_path, capsys):
     assert "--trials: trials must be an integer >= 1; got 0" in capsys.readouterr().err
     assert main(["experiment", "registration", "--models", "cow", "dragon.obj", "--out", out]) == 1
     assert "dragon.obj: not one of cow, bunny, horse and no such file" in capsys.readouterr().err
-    assert not list((tmp_path / "registration").iterdir())  # nothing ran
+    assert not (tmp_path / "registration").exists()  # nothing ran, and the folder it made is gone
