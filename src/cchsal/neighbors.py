@@ -175,7 +175,8 @@ def check_radius(radius, name: str = "radius") -> float:
 
 # --------------------------------------------------------------------------- the pair budget
 
-#: Centers and neighbors drawn for :func:`estimate_pairs`: 4e6 distances, ~30 ms in NumPy.
+#: Centers and neighbors drawn for :func:`estimate_pairs`: 4e6 distances in NumPy, 0.14 s (median
+#: of 7, 1M points, this 2-core machine at load 6.7).
 _ESTIMATE_CENTERS = 1000
 _ESTIMATE_NEIGHBORS = 4000
 #: The environment variable that overrides :data:`cchsal.defaults.MAX_PAIRS`.
@@ -187,9 +188,9 @@ def estimate_pairs(points, radius, *, n_total: int | None = None) -> float:
 
     What one pass over every ball (a histogram, a co-occurrence sum, a Gaussian filter, a
     neighbor count) visits. Exact for up to 4000 points; above, the fraction of close
-    pairs between 1000 random centers and 4000 random neighbors, times ``n**2`` (about 30
-    ms, deterministic; the relative error is about ``1 / sqrt(hits)``, under 5 % whenever
-    the estimate is near a limit worth checking).
+    pairs between 1000 random centers and 4000 random neighbors, times ``n**2`` (about 0.1
+    s, deterministic). The relative error is about ``1 / sqrt(hits)``: at a budget of 2e11
+    pairs, 0.1 % for 1M points, 1 % for 10M, 11 % for 100M.
 
     Parameters
     ----------
