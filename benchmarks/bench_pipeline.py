@@ -311,7 +311,7 @@ def load() -> str:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--parts", nargs="+", choices=PARTS, default=list(PARTS))
-    parser.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000, 3_000_000],
+    parser.add_argument("--sizes", type=int, nargs="*", default=[100_000, 1_000_000, 3_000_000],
                         help="cloud sizes of the profile")
     parser.add_argument("--mesh-levels", type=int, nargs="*", default=[1, 2, 3],
                         help="subdivisions of the bunny mesh in the profile (1: 140k, 2: 556k, 3: 2.2M vertices)")
