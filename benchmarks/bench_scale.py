@@ -19,7 +19,7 @@ single: :func:`cchsal.regional.regional_cch_saliency`) or ``cch-paper`` (single:
 ``cch_saliency``). ``--cli`` instead times the whole command line, one process against
 the tiled engine, alternating (``cchsal saliency points.npy -o single.npy`` against
 ``cchsal saliency points.npy -o tiled.npy --tiles auto --workers W``; the CLI's defaults:
-curvature computed, cluster start-up included).
+curvature computed, the tiles in W threads of the driver, process start-up included).
 
 With ``--curvature auto`` both sides compute the default curvature too
 (``gaussian_curvature(points)`` untiled, the tiled per-tile equivalent), timed apart.
