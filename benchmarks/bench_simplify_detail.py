@@ -75,6 +75,7 @@ from cchsal.io import read  # noqa: E402
 from cchsal.distance import metro  # noqa: E402
 from cchsal.pipeline import saliency  # noqa: E402
 from cchsal.simplification import rank_reduction, saliency_weights, simplify  # noqa: E402
+from cchsal.synthetic import bracket_mesh  # noqa: E402
 
 SHIPPED = data.MODELS
 MODELS = ("cow", "bunny", "horse", "plate", "bracket", "toy", "bunny-fine")
@@ -143,41 +144,8 @@ def _meshlab_arrays(mesh_set):
 
 
 def bracket():
-    """A closed CAD part by MeshLab's booleans, remeshed isotropically with its creases kept."""
-    import pymeshlab
-    import trimesh
-
-    rotation = trimesh.transformations.rotation_matrix
-    block = trimesh.creation.box(extents=[2.0, 1.2, 0.6])
-    groove = trimesh.creation.cylinder(radius=0.3, height=3.0, sections=192)
-    groove.apply_transform(rotation(np.pi / 2, [1, 0, 0]))
-    groove.apply_translation([-0.35, 0.0, 0.32])
-    holes = [trimesh.creation.cylinder(radius=0.12, height=2.0, sections=96) for _ in range(2)]
-    holes[0].apply_translation([0.6, 0.3, 0.0])
-    holes[1].apply_translation([0.6, -0.3, 0.0])
-    chamfer = trimesh.creation.box(extents=[0.6, 3.0, 0.6])
-    chamfer.apply_transform(rotation(np.pi / 4, [0, 1, 0]))
-    chamfer.apply_translation([1.0, 0.0, 0.3])
-    boss = trimesh.creation.cylinder(radius=0.2, height=0.5, sections=128)
-    boss.apply_translation([0.15, 0.0, 0.45])
-    mesh_set = pymeshlab.MeshSet()
-    mesh_set.add_mesh(pymeshlab.Mesh(block.vertices, block.faces))
-    current = mesh_set.current_mesh_id()
-    for tool, union in ((groove, False), (holes[0], False), (holes[1], False), (chamfer, False), (boss, True)):
-        mesh_set.add_mesh(pymeshlab.Mesh(tool.vertices, tool.faces))
-        operation = mesh_set.generate_boolean_union if union else mesh_set.generate_boolean_difference
-        operation(first_mesh=current, second_mesh=mesh_set.current_mesh_id())
-        current = mesh_set.current_mesh_id()
-    points, faces = _meshlab_arrays(mesh_set)
-    # MeshLab's isotropic remeshing of creases is not deterministic; trimesh's midpoint
-    # splits are, and keep every facet where it is (slivers included, as in a CAD export)
-    points, faces = trimesh.remesh.subdivide_to_size(points, faces, max_edge=BRACKET_EDGE, max_iter=20)
-    # MeshLab's booleans return the same triangles in a varying order: fix one (each face
-    # rotated to start at its smallest index, orientation kept, then sorted)
-    faces = np.asarray(faces, np.int64)
-    faces = faces[np.arange(len(faces))[:, None], (np.argmin(faces, axis=1)[:, None] + np.arange(3)) % 3]
-    faces = faces[np.lexsort(faces.T[::-1])]
-    return np.asarray(points, np.float64), faces
+    """A closed CAD part by MeshLab's booleans (:func:`cchsal.synthetic.bracket_mesh`)."""
+    return bracket_mesh(max_edge=BRACKET_EDGE)
 
 
 def toy():

@@ -20,6 +20,7 @@ from cchsal.simplification import (
     saliency_weights,
     simplify,
 )
+from cchsal.synthetic import bracket_mesh
 
 
 
@@ -498,37 +499,10 @@ def test_turn_bound_of_90_degrees_is_the_flip_test_exactly():
 
 
 def small_bracket():
-    """A CAD part by MeshLab's booleans, as in benchmarks/bench_simplify_detail.py but with
-    8-16-sided cylinders: a block minus a groove, two holes and a chamfer, plus a boss,
-    its faces split by trimesh to edges <= 0.4 (864 vertices, 1732 faces)."""
-    pymeshlab = pytest.importorskip("pymeshlab")
-    rotation = trimesh.transformations.rotation_matrix
-    block = trimesh.creation.box(extents=[2.0, 1.2, 0.6])
-    groove = trimesh.creation.cylinder(radius=0.3, height=3.0, sections=16)
-    groove.apply_transform(rotation(np.pi / 2, [1, 0, 0]))
-    groove.apply_translation([-0.35, 0.0, 0.32])
-    holes = [trimesh.creation.cylinder(radius=0.12, height=2.0, sections=8) for _ in range(2)]
-    holes[0].apply_translation([0.6, 0.3, 0.0])
-    holes[1].apply_translation([0.6, -0.3, 0.0])
-    chamfer = trimesh.creation.box(extents=[0.6, 3.0, 0.6])
-    chamfer.apply_transform(rotation(np.pi / 4, [0, 1, 0]))
-    chamfer.apply_translation([1.0, 0.0, 0.3])
-    boss = trimesh.creation.cylinder(radius=0.2, height=0.5, sections=12)
-    boss.apply_translation([0.15, 0.0, 0.45])
-    mesh_set = pymeshlab.MeshSet()
-    mesh_set.add_mesh(pymeshlab.Mesh(block.vertices, block.faces))
-    current = mesh_set.current_mesh_id()
-    for tool, union in ((groove, False), (holes[0], False), (holes[1], False), (chamfer, False), (boss, True)):
-        mesh_set.add_mesh(pymeshlab.Mesh(tool.vertices, tool.faces))
-        operation = mesh_set.generate_boolean_union if union else mesh_set.generate_boolean_difference
-        operation(first_mesh=current, second_mesh=mesh_set.current_mesh_id())
-        current = mesh_set.current_mesh_id()
-    mesh = mesh_set.current_mesh()
-    points, faces = trimesh.remesh.subdivide_to_size(mesh.vertex_matrix(), mesh.face_matrix(), max_edge=0.4,
-                                                     max_iter=20)  # fmt: skip
-    faces = np.asarray(faces, np.int64)  # one face order (the booleans' varies)
-    faces = faces[np.arange(len(faces))[:, None], (np.argmin(faces, axis=1)[:, None] + np.arange(3)) % 3]
-    return np.asarray(points, np.float64), faces[np.lexsort(faces.T[::-1])]
+    """The benchmark's CAD part (:func:`cchsal.synthetic.bracket_mesh`) with 8-16-sided
+    cylinders (864 vertices, 1732 faces)."""
+    pytest.importorskip("pymeshlab")
+    return bracket_mesh(sections=(16, 8, 12), max_edge=0.4)
 
 
 def off_surface(points, faces, out_points, out_faces):

@@ -108,3 +108,24 @@ def test_neck_sphere_is_closed_and_has_a_feature():
     assert np.all(points[mask, 2] > 0.9)
     with pytest.raises(ValueError, match="neck_radius < head_radius < 1"):
         synthetic.neck_sphere(2, head_radius=0.1, neck_radius=0.2)
+
+
+def test_bracket_mesh_is_a_closed_part_with_sharp_creases_and_refuses_bad_sizes():
+    pytest.importorskip("pymeshlab")
+    import trimesh
+
+    from cchsal.synthetic import bracket_mesh
+
+    points, faces = bracket_mesh(sections=(16, 8, 12))
+    mesh = trimesh.Trimesh(points, faces, process=False)
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    assert points.max(axis=0)[0] - points.min(axis=0)[0] == pytest.approx(2.0)
+    # the same part twice: one face order
+    again = bracket_mesh(sections=(16, 8, 12))
+    np.testing.assert_array_equal(faces, again[1])
+    # creases: some adjacent faces meet at (about) a right angle
+    assert np.degrees(mesh.face_adjacency_angles).max() > 80
+    with pytest.raises(ValueError, match="max_edge"):
+        bracket_mesh(max_edge=0)
+    with pytest.raises(ValueError, match="sections"):
+        bracket_mesh(sections=(2, 8, 12))

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._optional import require
 from ._validate import as_faces, as_points, as_rng, positive, positive_int
 
 __all__ = [
@@ -32,6 +33,7 @@ __all__ = [
     "bump_displacement",
     "add_noise",
     "neck_sphere",
+    "bracket_mesh",
 ]
 
 
@@ -548,3 +550,76 @@ def neck_sphere(
     points = np.stack([rho * np.cos(azimuth), rho * np.sin(azimuth), z], axis=1)
     region_of_vertex = region[np.clip(np.searchsorted(cumulative, share), 0, len(region) - 1)]
     return np.ascontiguousarray(points), faces, region_of_vertex > 0
+
+
+# --------------------------------------------------------------------------- a CAD part
+
+
+def bracket_mesh(
+    sections: tuple[int, int, int] = (192, 96, 128), max_edge: float = 0.4
+) -> tuple[np.ndarray, np.ndarray]:
+    """A closed CAD part made by MeshLab's booleans, its faces split to short edges.
+
+    A 2 x 1.2 x 0.6 block minus a groove, two holes and a chamfer, plus a boss: flat and
+    cylindrical faces meeting at sharp creases, with the irregular triangles and slivers of a
+    CAD export. The simplification benchmark (``benchmarks/bench_simplify_detail.py``) and the
+    tests of the normal-turn limit use it.
+
+    Parameters
+    ----------
+    sections : tuple of int, optional
+        Sides of the groove, the holes and the boss cylinders; default ``(192, 96, 128)``.
+    max_edge : float, optional
+        trimesh's midpoint splits until every edge is at most this long, > 0; default 0.4.
+
+    Returns
+    -------
+    points : (N, 3) float64 ndarray
+    faces : (F, 3) int64 ndarray
+        In one fixed order (MeshLab's booleans return the triangles in a varying order).
+
+    Raises
+    ------
+    ImportError
+        pymeshlab is not installed.
+    ValueError
+        ``max_edge`` is not > 0, or a section count is below 3.
+    TypeError
+        A section count is not an integer.
+    """
+    max_edge = positive(max_edge, "max_edge")
+    groove_sides, hole_sides, boss_sides = (positive_int(n, "sections", minimum=3) for n in sections)
+    pymeshlab = require("pymeshlab", "bracket_mesh")
+    import trimesh
+
+    rotation = trimesh.transformations.rotation_matrix
+    block = trimesh.creation.box(extents=[2.0, 1.2, 0.6])
+    groove = trimesh.creation.cylinder(radius=0.3, height=3.0, sections=groove_sides)
+    groove.apply_transform(rotation(np.pi / 2, [1, 0, 0]))
+    groove.apply_translation([-0.35, 0.0, 0.32])
+    holes = [trimesh.creation.cylinder(radius=0.12, height=2.0, sections=hole_sides) for _ in range(2)]
+    holes[0].apply_translation([0.6, 0.3, 0.0])
+    holes[1].apply_translation([0.6, -0.3, 0.0])
+    chamfer = trimesh.creation.box(extents=[0.6, 3.0, 0.6])
+    chamfer.apply_transform(rotation(np.pi / 4, [0, 1, 0]))
+    chamfer.apply_translation([1.0, 0.0, 0.3])
+    boss = trimesh.creation.cylinder(radius=0.2, height=0.5, sections=boss_sides)
+    boss.apply_translation([0.15, 0.0, 0.45])
+    mesh_set = pymeshlab.MeshSet()
+    mesh_set.add_mesh(pymeshlab.Mesh(block.vertices, block.faces))
+    current = mesh_set.current_mesh_id()
+    for tool, union in ((groove, False), (holes[0], False), (holes[1], False), (chamfer, False), (boss, True)):
+        mesh_set.add_mesh(pymeshlab.Mesh(tool.vertices, tool.faces))
+        operation = mesh_set.generate_boolean_union if union else mesh_set.generate_boolean_difference
+        operation(first_mesh=current, second_mesh=mesh_set.current_mesh_id())
+        current = mesh_set.current_mesh_id()
+    mesh = mesh_set.current_mesh()
+    # MeshLab's isotropic remeshing of creases is not deterministic; trimesh's midpoint
+    # splits are, and keep every facet where it is (slivers included, as in a CAD export)
+    points, faces = trimesh.remesh.subdivide_to_size(
+        mesh.vertex_matrix().copy(), mesh.face_matrix().astype(np.int64), max_edge=max_edge, max_iter=20
+    )
+    # one face order: each face rotated to start at its smallest index (orientation kept), sorted
+    faces = np.asarray(faces, np.int64)
+    faces = faces[np.arange(len(faces))[:, None], (np.argmin(faces, axis=1)[:, None] + np.arange(3)) % 3]
+    return np.asarray(points, np.float64), faces[np.lexsort(faces.T[::-1])]
