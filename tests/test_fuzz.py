@@ -190,3 +190,169 @@ def test_overstated_header_counts_are_refused(name, factor, tmp_path):
     path = tmp_path / f"overstated{name.replace('ascii', '')}"
     path.write_bytes(scaled)
     assert _read_bounded(path, len(scaled)) is None
+
+
+# --------------------------------------------------------------------------- truncation (class 2)
+# A file cut at any byte either fails with one line naming the file, or reads as what its
+# remaining bytes say: the rows before the cut exactly as in the whole file, and the row
+# the cut runs through as its remaining characters read (a text file cut inside its last
+# number is a valid file that ends there). Formats that state their size (binary PLY, STL,
+# .npy, LAS/LAZ) hold every record or are refused; text formats that state a count (ASCII
+# PLY, OFF, PTS) keep the count and may only differ in that last row; ASCII STL must end
+# with 'endsolid'.
+
+
+def _ply_mixed(order="<") -> bytes:
+    """Binary PLY whose faces are quads and triangles (the row-by-row path), in either byte order."""
+    header = (f"ply\nformat binary_{'little' if order == '<' else 'big'}_endian 1.0\nelement vertex {N}\n"
+              "property double x\nproperty double y\nproperty double z\n"
+              f"element face {len(FACES) // 2}\nproperty list uchar int vertex_indices\nend_header\n").encode()  # fmt: skip
+    body = POINTS.astype(order + "f8").tobytes()
+    for k, (a, b, c) in enumerate(FACES[: len(FACES) // 2]):
+        row = (a, b, c) if k % 2 else (a, b, c, (c + 1) % N)
+        body += struct.pack(f"{order}B{len(row)}i", len(row), *map(int, row))
+    return header + body
+
+
+def _pts() -> bytes:
+    return (f"{N}\n" + "\n".join(f"{x!r} {y!r} {z!r}" for x, y, z in POINTS.tolist()) + "\n").encode()
+
+
+EXTRA_SEEDS = {"mixed.ply": _ply_mixed, "big.ply": lambda: _ply_mixed(">"), ".pts": _pts}
+#: binary formats sized by their header: any cut is refused
+SIZED = {".stl", ".npy", ".ply", "mixed.ply", "big.ply", ".las", ".laz"}
+#: text formats with a count: the counts survive a cut; only the last row may differ
+COUNTED_TEXT = {"ascii.ply", ".off", ".pts", "ascii.stl"}
+
+
+def _seed_of(name):
+    return EXTRA_SEEDS[name]() if name in EXTRA_SEEDS else seed(name)
+
+
+def _suffix(name):
+    return "." + name.rsplit(".", 1)[1]
+
+
+def _agrees_but_last(part, whole):
+    """``part`` is ``whole``'s first rows, the last of them possibly different."""
+    if part is None or whole is None:
+        return part is None and whole is None
+    return len(part) <= len(whole) and np.array_equal(part[: len(part) - 1], whole[: len(part) - 1])
+
+
+TRUNCATED = [*FORMATS, *EXTRA_SEEDS]
+
+
+@pytest.mark.parametrize("name", TRUNCATED)
+@settings(max_examples=40, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(where=st.floats(0, 1, exclude_max=True), tail=st.integers(0, 40))
+def test_a_file_cut_anywhere_is_refused_or_reads_as_its_prefix(name, tmp_path, where, tail):
+    data = _seed_of(name)
+    path = tmp_path / f"whole{_suffix(name)}"
+    path.write_bytes(data)
+    whole = read(path)
+    # anywhere, and often within the last 40 bytes (the last row and the closing lines)
+    cut = int(where * len(data)) if where < 0.5 else max(0, len(data) - 1 - tail)
+    path = tmp_path / f"cut{_suffix(name)}"
+    path.write_bytes(data[:cut])
+    try:
+        part = read(path)
+    except InputError as exc:
+        assert str(exc).startswith(str(path)) and "\n" not in str(exc), exc
+        return
+    assert name not in SIZED, f"{name} cut at {cut} of {len(data)} bytes read as {part.n_points} points"
+    if whole.faces is not None and part.faces is not None:
+        if name == "ascii.stl":  # merged corners: compare the facets' coordinates
+            assert np.array_equal(part.points[part.faces][:-1], whole.points[whole.faces][: len(part.faces) - 1])
+        else:
+            assert _agrees_but_last(part.faces, whole.faces)
+            assert np.array_equal(part.points, whole.points[: len(part.points)])
+    else:
+        assert _agrees_but_last(part.points, whole.points)
+    if name in COUNTED_TEXT:
+        assert part.n_points == whole.n_points
+        assert (part.faces is None) == (whole.faces is None)
+        assert part.faces is None or len(part.faces) == len(whole.faces)
+
+
+def test_ascii_stl_cut_between_facets_is_refused(tmp_path):
+    data = seed("ascii.stl")
+    cut = data.index(b"endfacet", len(data) // 2) + len(b"endfacet\n")  # a whole number of facets
+    path = tmp_path / "cut.stl"
+    path.write_bytes(data[:cut])
+    with pytest.raises(InputError, match=r"cut\.stl: truncated ASCII STL: the file does not end with an 'endsolid'"):
+        read(path)
+
+
+def _ply_with_list(counts, count_type="char", *, binary=True, indices=((0, 1, 2), (0, 2, 3)), element="face"):
+    """A 4-vertex PLY whose list rows start with ``counts`` (written as given, however wrong)."""
+    fmt = "binary_little_endian" if binary else "ascii"
+    header = (f"ply\nformat {fmt} 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+              f"element {element} {len(counts)}\nproperty list {count_type} int vertex_indices\nend_header\n")  # fmt: skip
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], dtype="<f4")
+    if not binary:
+        rows = [" ".join(map(str, v)) for v in vertices.tolist()]
+        rows += [" ".join(map(str, (c, *i))) for c, i in zip(counts, indices)]
+        return (header + "\n".join(rows) + "\n").encode()
+    code = {"char": "b", "int": "i", "uint": "I"}[count_type]
+    body = vertices.tobytes() + b"".join(struct.pack(f"<{code}3i", c, *i) for c, i in zip(counts, indices))
+    return header.encode() + body
+
+
+IMPOSSIBLE = [
+    ("negative char count, first row", _ply_with_list((-1, 3)), r"face 1 gives its list 'vertex_indices' the count -1"),
+    ("negative int count, second row", _ply_with_list((3, -5), "int"), r"face 2 gives .* the count -5"),
+    ("negative tristrip count", _ply_with_list((-1, 3), element="tristrips"), r"tristrips 1 gives .* count -1"),
+    ("count beyond the file", _ply_with_list((3, 2**32 - 1), "uint"), r"truncated PLY"),
+    ("count 2^31 - 1", _ply_with_list((2**31 - 1, 3), "int"), r"truncated PLY"),
+    ("ASCII negative count", _ply_with_list((3, -1), binary=False), r"face 2 gives .* the count -1"),
+    ("ASCII fractional count", _ply_with_list((3.5, 3), binary=False), r"the count 3.5; a count is a whole number"),
+    ("ASCII NaN count", _ply_with_list(("nan", 3), binary=False), r"the count nan"),
+    ("ASCII fractional index", _ply_with_list((3, 3), binary=False, indices=((0, 1.5, 2), (0, 2, 3))),
+     r"'vertex_indices' is int32 but holds 1.5"),
+    ("ASCII huge index", _ply_with_list((3, 3), binary=False, indices=((0, 1e30, 2), (0, 2, 3))), r"int32 but holds 1e\+30"),
+    ("PLY vertex count 10^30", _ply_with_list((3, 3)).replace(b"vertex 4", b"vertex " + b"9" * 30), r"truncated PLY"),
+    ("PLY vertex count negative", _ply_with_list((3, 3)).replace(b"vertex 4", b"vertex -4"), r"element <name> <count>"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("label, data, message", IMPOSSIBLE, ids=[c[0] for c in IMPOSSIBLE])
+def test_impossible_ply_counts_are_one_line_errors(label, data, message, tmp_path):
+    path = tmp_path / "bad.ply"
+    path.write_bytes(data)
+    with pytest.raises(InputError, match=r"^" + str(path).replace(".", r"\.") + ": .*" + message):
+        read(path)
+
+
+OTHER_COUNTS = [
+    (".off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n-1 0 1 2\n", r"OFF face 1 declares -1 vertices"),
+    (".off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n2.5 0 1 2\n", r"non-integer value '2.5' in face sizes"),
+    (".off", b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n" + b"9" * 30 + b" 0 1 2\n", r"value '9+' out of range in face sizes"),
+    (".off", b"OFF\n3 -1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", r"malformed OFF header"),
+    (".off", b"OFF\n3 " + b"9" * 30 + b" 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n", r"truncated OFF"),
+    (".obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 " + b"9" * 30 + b"\n", r"value '9+' out of range in face indices"),
+    (".obj", b"v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 2.5\n", r"non-integer value '2.5' in face indices"),
+    (".pts", b"99999999999999999999\n0 0 0\n1 1 1\n", r"declares 99999999999999999999 points but 2 rows follow"),
+    (".pts", b"-2\n0 0 0\n1 1 1\n", r"the first line declares -2 points"),
+    (".stl", b"\0" * 80 + struct.pack("<I", 2**32 - 1) + b"\0" * 50, r"declares 4294967295 triangles"),
+    (".npy", _npy().replace(f"({N}, 3)".encode(), f"({-N}, 3)".encode()), r"impossible shape"),
+    (".npy", _npy().replace(f"({N}, 3)".encode(), f"({2**70}, 3)".encode()), r"truncated \.npy"),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("suffix, data, message", OTHER_COUNTS, ids=[f"{s}-{k}" for k, (s, _, _) in enumerate(OTHER_COUNTS)])
+def test_impossible_counts_of_other_formats_are_one_line_errors(suffix, data, message, tmp_path):
+    path = tmp_path / f"bad{suffix}"
+    path.write_bytes(data)
+    with pytest.raises(InputError, match=r"^" + str(path).replace(".", r"\.") + ": .*" + message):
+        read(path)
+
+
+def test_negative_list_count_through_the_cli(tmp_path, capsys):
+    from cchsal.cli import main
+
+    path = tmp_path / "neg.ply"
+    path.write_bytes(_ply_with_list((-1, 3)))
+    assert main(["info", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"cchsal: error: {path}: corrupt PLY") and err.count("\n") == 1, err

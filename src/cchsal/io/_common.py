@@ -93,18 +93,39 @@ def fan(flat: np.ndarray, lengths: np.ndarray, path: str) -> np.ndarray:
 
 
 def to_numbers(tokens, path: str, what: str, dtype=np.float64) -> np.ndarray:
-    """Convert a list of byte or str tokens to numbers, naming the first bad one on failure."""
+    """Convert a list of byte or str tokens to numbers, naming the first bad one on failure.
+
+    For integers, a token that is a number but not an integer (``2.5``, ``1e3``) or that
+    does not fit in 64 bits is named as such, not as "non-numeric".
+    """
     convert = float if dtype is np.float64 else int
     try:
         return np.array(tokens, dtype=dtype)
     except (ValueError, OverflowError):
         for token in tokens:
             try:
-                convert(token)
-            except (ValueError, OverflowError):
-                shown = token.decode("utf-8", "replace") if isinstance(token, bytes) else token
-                raise file_error(path, f"non-numeric value {shown!r} in {what}") from None
+                value = convert(token)
+                if convert is int and not -(2**63) <= value < 2**63:
+                    raise OverflowError
+            except OverflowError:
+                raise file_error(path, f"value {_shown(token)!r} out of range in {what}") from None
+            except ValueError:
+                problem = "non-integer" if convert is int and _is_float(token) else "non-numeric"
+                raise file_error(path, f"{problem} value {_shown(token)!r} in {what}") from None
         raise file_error(path, f"non-numeric value in {what}") from None
+
+
+def _shown(token) -> str:
+    shown = token.decode("utf-8", "replace") if isinstance(token, bytes) else str(token)
+    return shown if len(shown) <= 40 else shown[:37] + "..."
+
+
+def _is_float(token) -> bool:
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
 
 
 # ASCII whitespace as bytes.split() sees it, as a lookup table over byte values.

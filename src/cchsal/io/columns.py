@@ -47,9 +47,11 @@ def read_columns(path: str) -> Parsed:
         if not all(_is_number(w) for w in words):
             names = [w.decode("utf-8", "replace").strip("\"'").lower() for w in words]
             kept = kept[1:]
-        elif len(words) == 1 and words[0].isdigit() and len(kept) > 1:
+        elif len(words) == 1 and words[0].lstrip(b"+-").isdigit() and len(kept) > 1:
             declared = int(words[0])
             kept = kept[1:]
+            if declared < 0:
+                raise file_error(path, f"the first line declares {declared} points; a count is >= 0")
     if declared is not None and declared != len(kept):
         raise file_error(path, f"the first line declares {declared} points but {len(kept)} rows follow")
     if not len(kept):

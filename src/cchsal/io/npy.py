@@ -27,6 +27,8 @@ def _npy_header(path: str):
         raise file_error(path, f"not a readable .npy file ({exc})") from None
     if dtype.hasobject:
         raise file_error(path, f"the .npy array must be numeric; got dtype {dtype}")
+    if any(int(n) < 0 for n in shape):
+        raise file_error(path, f"corrupt .npy: the header declares the impossible shape {tuple(shape)}")
     needed = int(np.prod(shape, dtype=object)) * dtype.itemsize
     available = os.path.getsize(path) - offset
     if needed != available:

@@ -150,6 +150,8 @@ def _ply_binary_element(path, data, offset, element, order):
         if cursor + size > len(data):
             raise _truncated(path, element, len(data) - offset)
         lengths[p.name] = int(np.frombuffer(data, order + p.count_type, 1, cursor)[0])
+        if lengths[p.name] < 0:
+            raise _negative_count(path, element, 1, p, lengths[p.name])
         cursor += size + lengths[p.name] * np.dtype(p.type).itemsize
     if cursor > len(data):  # not even the first row fits (or its count is garbage)
         raise _truncated(path, element, len(data) - offset)
@@ -203,7 +205,7 @@ def _ply_binary_walk(path, data, offset, element, order):
     cursor = offset
     end = len(data)
     try:
-        for _ in range(element.count):
+        for row in range(element.count):
             for p in element.properties:
                 if p.count_type is None:
                     (value,) = struct.unpack_from(order + codes[p.type], data, cursor)
@@ -213,7 +215,9 @@ def _ply_binary_walk(path, data, offset, element, order):
                     (n,) = struct.unpack_from(order + codes[p.count_type], data, cursor)
                     cursor += np.dtype(p.count_type).itemsize
                     item = np.dtype(order + p.type)
-                    if n < 0 or cursor + n * item.itemsize > end:
+                    if n < 0:
+                        raise _negative_count(path, element, row + 1, p, n)
+                    if cursor + n * item.itemsize > end:
                         raise struct.error("short")
                     lists[p.name][0].append(_native(np.frombuffer(data, item, n, cursor)))
                     lists[p.name][1].append(n)
@@ -229,6 +233,10 @@ def _ply_binary_walk(path, data, offset, element, order):
             flat = np.concatenate(chunks) if chunks else np.empty(0, dtype=p.type)
             values[p.name] = (flat, np.array(counts, dtype=np.int64))
     return values, cursor
+
+
+def _negative_count(path, element, row, prop, n):
+    return file_error(path, f"corrupt PLY: {element.name} {row} gives its list {prop.name!r} the count {n}; a count is >= 0")
 
 
 def _truncated(path, element, available, needed=None):
@@ -261,7 +269,7 @@ def _ply_ascii_elements(path, data, header, wanted):
                 )
             block = numbers[cursor : cursor + needed].reshape(element.count, width)
             for k, p in enumerate(props):
-                values[p.name] = block[:, k].astype(p.type)
+                values[p.name] = _ascii_typed(path, element, p, block[:, k])
             cursor += needed
         else:
             values, cursor = _ply_ascii_list_element(path, numbers, cursor, element)
@@ -294,6 +302,10 @@ def _ply_ascii_check_rows(path, body, numbers, elements):
         elif len(lists) == 1 and props[0] is lists[0]:
             # list first (faces): the row's own count says how many values follow it
             counts = numbers[starts[rows]] if element.count else np.zeros(0)
+            impossible = np.flatnonzero(~((counts >= 0) & (counts == np.floor(counts))))
+            if len(impossible):
+                k = int(impossible[0])
+                _ascii_count(path, element, k + 1, lists[0], counts[k])
             expected = 1 + counts + len(scalars)
             shape = "1 + its list count" + (f" + {len(scalars)}" if scalars else "") + " values"
         else:
@@ -328,7 +340,7 @@ def _ply_ascii_list_element(path, numbers, cursor, element):
         else:
             if probe >= len(numbers):
                 raise short()
-            n = int(numbers[probe])
+            n = _ascii_count(path, element, 1, p, numbers[probe])
             layout.append((p, column, n))
             column += 1 + n
             probe += 1 + n
@@ -340,17 +352,17 @@ def _ply_ascii_list_element(path, numbers, cursor, element):
             values = {}
             for p, col, n in layout:
                 if n is None:
-                    values[p.name] = block[:, col].astype(p.type)
+                    values[p.name] = _ascii_typed(path, element, p, block[:, col])
                 else:
                     values[p.name] = (
-                        block[:, col + 1 : col + 1 + n].astype(p.type).reshape(-1),
+                        _ascii_typed(path, element, p, block[:, col + 1 : col + 1 + n].reshape(-1)),
                         np.full(element.count, n, dtype=np.int64),
                     )
             return values, cursor + needed
     # Row-by-row.
     scalars = {p.name: [] for p in element.properties if p.count_type is None}
     lists = {p.name: ([], []) for p in element.properties if p.count_type is not None}
-    for _ in range(element.count):
+    for row in range(element.count):
         for p in element.properties:
             if cursor >= len(numbers):
                 raise short()
@@ -358,8 +370,8 @@ def _ply_ascii_list_element(path, numbers, cursor, element):
                 scalars[p.name].append(numbers[cursor])
                 cursor += 1
             else:
-                n = int(numbers[cursor])
-                if n < 0 or cursor + 1 + n > len(numbers):
+                n = _ascii_count(path, element, row + 1, p, numbers[cursor])
+                if cursor + 1 + n > len(numbers):
                     raise short()
                 lists[p.name][0].append(numbers[cursor + 1 : cursor + 1 + n])
                 lists[p.name][1].append(n)
@@ -367,12 +379,38 @@ def _ply_ascii_list_element(path, numbers, cursor, element):
     values = {}
     for p in element.properties:
         if p.count_type is None:
-            values[p.name] = np.array(scalars[p.name]).astype(p.type)
+            values[p.name] = _ascii_typed(path, element, p, np.array(scalars[p.name], dtype=np.float64))
         else:
             chunks, counts = lists[p.name]
-            flat = np.concatenate(chunks).astype(p.type) if chunks else np.empty(0, dtype=p.type)
+            flat = _ascii_typed(path, element, p, np.concatenate(chunks)) if chunks else np.empty(0, dtype=p.type)
             values[p.name] = (flat, np.array(counts, dtype=np.int64))
     return values, cursor
+
+
+def _ascii_count(path, element, row, prop, value) -> int:
+    """A list count of an ASCII PLY row: a whole number >= 0, else the file is refused."""
+    if not (np.isfinite(value) and value == np.floor(value)):
+        raise file_error(path, f"corrupt PLY: {element.name} {row} gives its list {prop.name!r} the count {value:g}; "
+                         "a count is a whole number")  # fmt: skip
+    if value < 0:
+        raise _negative_count(path, element, row, prop, int(value))
+    return int(value)
+
+
+def _ascii_typed(path, element, prop, values: np.ndarray) -> np.ndarray:
+    """ASCII values in the property's type; an integer property must hold integers that fit it.
+
+    A cast alone would turn ``1.5`` into 1 and ``300`` in a uchar into 44: another file.
+    """
+    dtype = np.dtype(prop.type)
+    if dtype.kind in "iu" and len(values):
+        info = np.iinfo(dtype)
+        bad = ~(np.isfinite(values) & (values == np.floor(values)) & (values >= info.min) & (values <= info.max))
+        if bad.any():
+            value = values[np.flatnonzero(bad)[0]]
+            raise file_error(path, f"PLY {element.name} property {prop.name!r} is {np.dtype(prop.type).name} but holds "
+                             f"{value:g}" + (f" ({int(bad.sum())} such values)" if bad.sum() > 1 else ""))  # fmt: skip
+    return values.astype(dtype)
 
 
 def _ply_list(values: dict, names, path, element) -> tuple | None:

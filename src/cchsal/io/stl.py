@@ -12,6 +12,26 @@ __all__ = ["read_stl"]
 
 
 _STL_VERTEX = re.compile(rb"vertex\s+(\S+)\s+(\S+)\s+(\S+)")
+_STL_ENDFACET = re.compile(rb"^[ \t]*endfacet\b", re.MULTILINE)
+_STL_FACET = re.compile(rb"^[ \t]*facet\b", re.MULTILINE)
+# the last line of a complete file: "endsolid" (its name may be cut, the mesh is whole)
+_STL_END = re.compile(rb"(^|[\r\n])[ \t]*endsolid\b[^\r\n]*$")
+
+
+def _check_ascii_structure(path: str, data: bytes, n_facets: int) -> None:
+    """Refuse an ASCII STL cut short: every facet closed by ``endfacet``, ``endsolid`` last.
+
+    Without this a file cut between two facets reads as a smaller mesh (and one cut inside
+    a facet's vertex lines, when the count happens to be a multiple of 3, as a wrong one).
+    """
+    opened, closed = len(_STL_FACET.findall(data)), len(_STL_ENDFACET.findall(data))
+    if opened != closed or closed != n_facets:
+        raise file_error(
+            path, f"truncated or malformed ASCII STL: {opened} 'facet' lines, {closed} 'endfacet' lines and "
+            f"{3 * n_facets} vertex lines (3 per facet)"
+        )  # fmt: skip
+    if not _STL_END.search(data.rstrip(b" \t\r\n\0\x1a")):
+        raise file_error(path, "truncated ASCII STL: the file does not end with an 'endsolid' line")
 
 
 def read_stl(path: str) -> Parsed:
@@ -30,6 +50,7 @@ def read_stl(path: str) -> Parsed:
         found = _STL_VERTEX.findall(data)
         if len(found) % 3:
             raise file_error(path, f"ASCII STL has {len(found)} vertex lines, not a multiple of 3")
+        _check_ascii_structure(path, data, len(found) // 3)
         corners = to_numbers([t for row in found for t in row], path, "vertex coordinates").reshape(-1, 3)
     elif len(data) >= 84:
         declared = int(np.frombuffer(data, "<u4", 1, 80)[0])
