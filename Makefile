@@ -8,7 +8,7 @@ export VTK_DEFAULT_OPENGL_WINDOW ?= vtkEGLRenderWindow
 # pymeshlab bundles an old libtbb that numba rejects with a warning; prefer OpenMP
 export NUMBA_THREADING_LAYER_PRIORITY ?= omp workqueue tbb
 
-.PHONY: demo test reproduce bench venv clean
+.PHONY: demo test docs reproduce bench venv clean
 
 venv: $(STAMP)
 
@@ -24,6 +24,10 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
 
+# the site in docs/_build/html; every warning is an error; the gallery scripts run
+docs: $(STAMP)
+	$(BIN)/python -m sphinx -W --keep-going -b html docs docs/_build/html
+
 reproduce: $(STAMP)
 	$(BIN)/cchsal reproduce --out report
 
@@ -31,4 +35,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_cch.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache report
+	rm -rf $(VENV) .pytest_cache report docs/_build docs/auto_examples docs/api docs/sg_execution_times.rst

@@ -1,4 +1,4 @@
-"""The whole saliency pipeline, stage by stage, and the speed targets of docs/benchmarks.md.
+"""The whole saliency pipeline, stage by stage, and the speed targets of benchmarks/log/benchmarks.md.
 
 Four parts, all in one run (each measurement in its own subprocess, medians of
 ``--repeats``, the load average printed at the start and the end):

@@ -1,7 +1,7 @@
 """Which CCH pipeline should be the default? Candidates measured on the proxies we can make here.
 
 There is no human ground truth in this repository, so this script measures what can be
-measured (docs/saliency-default.md reads the tables):
+measured (benchmarks/log/saliency-default.md reads the tables):
 
 A. Noise robustness: share of the 10 % most salient points that lie on the bumps of the
    four-bump sphere (cchsal.synthetic), mesh (icosphere level 5, 10,242 vertices) and bare

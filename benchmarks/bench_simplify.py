@@ -6,7 +6,7 @@ diagonal) and the run time (median of several runs; numba's compile time is meas
 apart, in a fresh process with an empty cache). At 1000 faces it also runs our QEM with
 the other two plane weightings, to document the choice of ``PLANE_WEIGHTING``.
 
-    .venv/bin/python benchmarks/bench_simplify.py --write docs/bench-simplify.md
+    .venv/bin/python benchmarks/bench_simplify.py --write benchmarks/log/bench-simplify.md
 """
 
 from __future__ import annotations

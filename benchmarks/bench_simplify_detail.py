@@ -47,8 +47,8 @@ rank default at each ``max_normal_turn`` of TURN_SWEEP; ``--renders DIR`` writes
 each model's most salient region at 1000 faces (original, plain QEM, rank, MeshLab
 weighted), cropped to the faces near it and seen along its mean normal.
 
-    .venv/bin/python benchmarks/bench_simplify_detail.py --write docs/bench-simplify-detail.md \\
-        --renders docs/results-simplification --sweep
+    .venv/bin/python benchmarks/bench_simplify_detail.py --write benchmarks/log/bench-simplify-detail.md \\
+        --renders benchmarks/log/results-simplification --sweep
 """
 
 from __future__ import annotations

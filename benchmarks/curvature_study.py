@@ -6,7 +6,7 @@ Run from the repository root:
     .venv/bin/python benchmarks/curvature_study.py --part models
     .venv/bin/python benchmarks/curvature_study.py --part timing --render bunny.png
 
-Prints Markdown tables (the ones in docs/curvature.md):
+Prints Markdown tables (the ones in benchmarks/log/curvature.md):
 
 A. models: on cow, bunny, horse and for each estimator, the curvature distribution
    (min, 1st/50th/99th percentile, max), the share of points in the fullest of

@@ -24,7 +24,7 @@ the function.
 (162,)
 """
 
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 import sys as _sys
 

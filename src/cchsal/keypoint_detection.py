@@ -449,7 +449,7 @@ def coarse_register(
     """Global registration without an initial guess: FPFH at keypoints, RANSAC on matches.
 
     Each cloud gets its normals (PCA over a ball of 6 spacings), :func:`keypoints`
-    (``count`` of them, ``method`` saliency), FPFH descriptors [3]_ at the keypoints over
+    (``count`` of them, ``method`` saliency), FPFH descriptors (Rusu et al. 2009) at the keypoints over
     a ball of 25 spacings of the whole cloud, then Open3D's RANSAC on mutual nearest
     descriptor matches, 3 pairs per hypothesis, with its edge-length (0.9) and distance
     checkers, inliers within 6 spacings. Refine the result with ICP

@@ -141,7 +141,12 @@ def saliency(
     return saliency_details(surface_or_points, faces, method=method, curvature=curvature, **options).saliency
 
 
+def _rst_text(text: str) -> str:
+    """``text`` with the characters reST reads as markup (``|H|`` is a substitution) escaped."""
+    return text.replace("\\", "\\\\").replace("|", "\\|").replace("*", "\\*")
+
+
 if saliency.__doc__:  # the method list comes from the table (None under python -OO)
     saliency.__doc__ = saliency.__doc__.replace(
-        "{methods}", "; ".join(f"``{row.name!r}``: {row.summary}" for row in METHODS.values()) + "."
+        "{methods}", "; ".join(f"``{row.name!r}``: {_rst_text(row.summary)}" for row in METHODS.values()) + "."
     )

@@ -351,7 +351,7 @@ def register(
     translation_epsilon=None,
     num_threads: int = 1,
 ):
-    """Point-to-point ICP [2]_ that registers ``source`` onto ``target`` (paper III-B).
+    """Point-to-point ICP (Besl and McKay 1992) that registers ``source`` onto ``target`` (paper III-B).
 
     Parameters
     ----------

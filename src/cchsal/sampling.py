@@ -115,7 +115,7 @@ def sample_by_saliency(saliency, fraction, *, mode: str = "weighted", rng=None) 
     -----
     ``"weighted"`` is successive sampling: the first point is drawn with probability
     ``s_i / Σ s``, the next from the rest in the same way, and so on. It is done in one
-    O(n) pass with the Efraimidis–Spirakis key trick [2]_: each point with ``s_i > 0``
+    O(n) pass with the Efraimidis–Spirakis key trick (Efraimidis and Spirakis 2006, the module's reference [2]): each point with ``s_i > 0``
     gets the key ``log(E_i) - log(s_i)``, ``E_i`` a standard exponential variate (the
     logarithm of the ES key ``u^(1/s)`` with ``u = exp(-E)``, sign flipped), and the
     ``m`` smallest keys win. Working in logarithms keeps tiny positive saliencies exact

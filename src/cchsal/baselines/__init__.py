@@ -3,15 +3,15 @@
 Every function takes ``points (n, 3)`` and ``faces (f, 3)`` or ``None`` and returns one
 float64 value per point, in input order:
 
-=====================================  =====================  ================================
-function                               works on               from
-=====================================  =====================  ================================
-:func:`abs_mean_curvature_saliency`    meshes, point clouds   ``|H|`` (curvature magnitude)
-:func:`abs_gaussian_curvature_saliency`meshes, point clouds   ``|K|``
-:func:`surface_variation_saliency`     meshes, point clouds   Pauly, Keiser, Gross 2003
-:func:`spectral_saliency`              meshes only            Song, Liu, Rosin, Lai 2014
-:func:`cluster_saliency`               meshes, point clouds   Tasse, Kosinka, Dodgson 2015
-=====================================  =====================  ================================
+=======================================  =====================  ================================
+function                                 works on               from
+=======================================  =====================  ================================
+:func:`abs_mean_curvature_saliency`      meshes, point clouds   ``|H|`` (curvature magnitude)
+:func:`abs_gaussian_curvature_saliency`  meshes, point clouds   ``|K|``
+:func:`surface_variation_saliency`       meshes, point clouds   Pauly, Keiser, Gross 2003
+:func:`spectral_saliency`                meshes only            Song, Liu, Rosin, Lai 2014
+:func:`cluster_saliency`                 meshes, point clouds   Tasse, Kosinka, Dodgson 2015
+=======================================  =====================  ================================
 """
 
 from cchsal.baselines.cluster import cluster_saliency, fpfh

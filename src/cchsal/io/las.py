@@ -131,7 +131,7 @@ def read_las(path: str) -> Parsed:
 
 
 def las_scale(points: np.ndarray, offsets: np.ndarray) -> np.ndarray:
-    """A power-of-ten scale per axis keeping |coordinate - offset| / scale below 2**30."""
+    """A power-of-ten scale per axis keeping ``|coordinate - offset| / scale`` below 2**30."""
     extent = np.max(np.abs(points - offsets), axis=0) if len(points) else np.zeros(3)
     # The floor keeps a flat or single-point cloud (extent 0) from asking for log10(0).
     return np.maximum(10.0 ** np.ceil(np.log10(np.maximum(extent, 1e-300) / 2.0**30)), 1e-15)

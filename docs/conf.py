@@ -1,0 +1,173 @@
+"""Sphinx configuration of the cchsal site (``make docs``: docs/_build/html, warnings as errors).
+
+The API reference is generated at every build from ``cchsal.__all__`` and the package's
+public submodules (:func:`write_api_lists`), so a name added, renamed or removed in the
+package shows up here without an edit to these pages. The gallery runs the scripts of
+``examples/`` on the shipped models (sphinx-gallery); ``-D plot_gallery=0`` skips running
+them (the fast check of ``tests/test_docs.py``, which runs the scripts itself).
+"""
+
+from __future__ import annotations
+
+import os
+import pkgutil
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+sys.path.insert(0, str(ROOT / "src"))
+
+# off-screen VTK through EGL and numba's OpenMP layer, as the Makefile sets them
+os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
+os.environ.setdefault("NUMBA_THREADING_LAYER_PRIORITY", "omp workqueue tbb")
+
+import cchsal  # noqa: E402
+
+project = "cchsal"
+author = "the cchsal authors"
+copyright = "the cchsal authors"
+release = cchsal.__version__
+version = ".".join(release.split(".")[:2])
+
+extensions = [
+    "sphinx.ext.autodoc",
+    "sphinx.ext.autosummary",
+    "sphinx.ext.mathjax",
+    "numpydoc",
+    "myst_parser",
+    "sphinx_gallery.gen_gallery",
+]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+root_doc = "index"
+exclude_patterns = ["_build", "_templates", "sg_execution_times.rst", "**/GALLERY_HEADER.rst"]
+templates_path = ["_templates"]
+default_role = "py:obj"
+# numpydoc renumbers a docstring's citations; a module's reference list need not be cited in it
+suppress_warnings = ["ref.citation"]
+
+# --- API reference -------------------------------------------------------------------------
+autosummary_generate = True
+autosummary_imported_members = False
+autodoc_default_options = {"member-order": "bysource"}
+autodoc_typehints = "none"  # numpydoc's "points : (n, 3) float" says more than the annotations
+numpydoc_show_class_members = False
+numpydoc_class_members_toctree = False
+numpydoc_xref_param_type = False
+
+#: Modules importable under cchsal that are no page of their own: the deprecated aliases of
+#: the former module names (entries of sys.modules, not files) are not found by the walk.
+PRIVATE_PREFIX = "_"
+
+
+def public_modules() -> list[str]:
+    """Every importable submodule of cchsal whose dotted name has no ``_private`` part."""
+    names = ["cchsal"]
+    for info in pkgutil.walk_packages(cchsal.__path__, prefix="cchsal."):
+        if not any(part.startswith(PRIVATE_PREFIX) for part in info.name.split(".")):
+            names.append(info.name)
+    return sorted(names)
+
+
+def top_level_names() -> list[str]:
+    """``cchsal.__all__`` less its modules (they have a module page)."""
+    import types
+
+    return [name for name in cchsal.__all__ if not isinstance(getattr(cchsal, name), types.ModuleType)]
+
+
+API_INTRO = """\
+API reference
+=============
+
+Every name of ``cchsal.__all__`` and every public module, from their docstrings. Arrays in,
+arrays out, in input order: ``points`` is ``(n, 3) float``, ``faces`` ``(f, 3) int``, a
+per-point value ``(n,) float``. This page is made from the package at each build
+(``docs/conf.py``), so it lists what ``cchsal`` exports today.
+"""
+
+
+def write_api_index(app=None) -> None:
+    """docs/api/index.rst: two autosummary lists made from the package itself."""
+    out = HERE / "api"
+    out.mkdir(parents=True, exist_ok=True)
+    names = "\n".join(f"   ~cchsal.{name}" for name in top_level_names())
+    modules = "\n".join(f"   {name}" for name in public_modules())
+    body = (
+        f"{API_INTRO}\nTop-level names\n---------------\n\n"
+        f".. autosummary::\n   :toctree: generated\n   :nosignatures:\n\n{names}\n\n"
+        f"Modules\n-------\n\n.. autosummary::\n   :toctree: modules\n\n{modules}\n"
+    )
+    path = out / "index.rst"
+    if not path.exists() or path.read_text() != body:
+        path.write_text(body)
+
+
+write_api_index()  # before autosummary reads the sources
+
+# --- gallery ---------------------------------------------------------------------------------
+sphinx_gallery_conf = {
+    "examples_dirs": str(ROOT / "examples"),
+    "gallery_dirs": "auto_examples",
+    "filename_pattern": r"/plot_",
+    "image_scrapers": ("matplotlib",),
+    "abort_on_example_error": True,
+    "only_warn_on_example_error": False,
+    "download_all_examples": False,
+    "remove_config_comments": True,
+    "backreferences_dir": None,
+    "within_subsection_order": "FileNameSortKey",
+    "min_reported_time": 0,
+    "show_memory": False,
+    "show_signature": False,
+    "write_computation_times": False,
+}
+
+# --- Markdown pages --------------------------------------------------------------------------
+myst_enable_extensions = ["dollarmath", "colon_fence"]
+myst_heading_anchors = 3
+
+# --- HTML ------------------------------------------------------------------------------------
+html_theme = "pydata_sphinx_theme"
+html_title = f"cchsal {release}"
+html_static_path: list[str] = []
+html_show_sourcelink = False
+html_copy_source = False
+html_theme_options = {
+    "navigation_with_keys": False,
+    "show_toc_level": 2,
+    "navbar_align": "left",
+    "footer_start": ["copyright"],
+    "footer_end": ["sphinx-version"],
+    "secondary_sidebar_items": ["page-toc"],
+}
+html_context = {"default_mode": "light"}
+
+
+# --- hooks -----------------------------------------------------------------------------------
+def _skip_shadowed_submodule(app, what, name, obj, skip, options):
+    """A package's function named like one of its submodules (``cchsal.baselines.surface_variation``)
+    would be a second object of the same dotted name: the submodule's page documents it."""
+    import importlib.util
+
+    if what == "module" and callable(obj) and not isinstance(obj, type):
+        package = getattr(obj, "__module__", "") or ""
+        parent = package.rsplit(".", 1)[0]
+        if package.endswith("." + name) and importlib.util.find_spec(package) is not None and parent:
+            return True
+    return skip
+
+
+def _comment_docs_as_text(app, what, name, obj, options, lines):
+    """The ``#:`` comments of :mod:`cchsal.defaults` are prose with ASCII lists, not reST:
+    they are shown as written."""
+    if what in ("data", "attribute") and name.startswith("cchsal.defaults.") and lines:
+        text = [line for line in lines]
+        lines[:] = ["::", ""] + ["   " + line for line in text] + [""]
+
+
+def setup(app):
+    app.connect("autodoc-skip-member", _skip_shadowed_submodule)
+    app.connect("autodoc-process-docstring", _comment_docs_as_text)
+    return {"parallel_read_safe": True}
