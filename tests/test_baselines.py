@@ -96,7 +96,18 @@ def test_surface_variation_finds_the_bumps_and_is_invariant(bumps):
     points, _ = bumpy_sphere_cloud(3000, rng=1)
     s = surface_variation_saliency(points)
     moved = points @ _rotation().T + [3.0, -1.0, 2.0]
-    assert np.allclose(surface_variation_saliency(moved), s, rtol=1e-7, atol=1e-10)
+    # the k-NN sets are the same (no ties in a random cloud); the covariances differ by the
+    # rounding of the moved coordinates, |dC| <~ 8 eps |x| r, and by Weyl's theorem each
+    # eigenvalue by at most that: |d sigma| <~ 8 eps |x| r / r^2 with r the smallest
+    # neighborhood's RMS radius (~1e-2 here, |x| < 6: about 1e-12)
+    from cchsal.baselines.surface_variation import default_scales
+    from scipy.spatial import cKDTree
+
+    k = min(default_scales(len(points)))
+    index = cKDTree(points).query(points, k=k)[1]
+    radius = np.sqrt(np.min(np.sum(np.var(points[index], axis=1), axis=1)))
+    bound = 8 * np.finfo(float).eps * np.abs(moved).max() / radius
+    assert np.abs(surface_variation_saliency(moved) - s).max() <= bound
     order = np.random.default_rng(1).permutation(len(points))
     assert np.allclose(surface_variation_saliency(points[order])[np.argsort(order)], s, rtol=1e-9, atol=1e-12)
 
@@ -261,15 +272,34 @@ def test_cluster_saliency_does_not_favor_sparse_sampling():
 
 def test_cluster_saliency_is_invariant_to_rigid_motion():
     # a random cloud: the icosphere's symmetric distances would make the seeding a tie
-    points, _ = bumpy_sphere_cloud(3000, rng=2)
+    points, on_bump = bumpy_sphere_cloud(3000, rng=2)
     s = cluster_saliency(points, rng=1)
-    moved = points @ _rotation(2).T + [0.5, 0.0, -2.0]
-    moved_s = cluster_saliency(moved, rng=1)  # equal up to angles rounding across FPFH bin edges
-    assert np.abs(moved_s - s).max() < 2e-3 and np.corrcoef(moved_s, s)[0, 1] > 0.9999
-    # another point order changes the seeds, and with them part of the field
+    for seed in range(3):
+        moved = points @ _rotation(seed).T + [0.5, 1e3 * seed, -2.0]
+        # every discrete choice (k-NN sets, FPFH bins, the source of each pair, seeds,
+        # assignments) is the same: exact ties are broken by index, not by rounding, and a
+        # value within rounding of a bin edge has probability ~1e-14; what is left is the
+        # rounding of continuous sums, ~1e-13 here
+        assert np.abs(cluster_saliency(moved, rng=1) - s).max() <= 1e-9
+    # another point order changes the seeds, and with them part of the field, but every
+    # seed finds the bumps: the top 10 % lie on them (chance: on_bump.mean(), about 0.23)
     order = np.random.default_rng(3).permutation(len(points))
     s2 = cluster_saliency(points[order], rng=1)[np.argsort(order)]
-    assert np.corrcoef(s, s2)[0, 1] > 0.6  # 0.71 measured: the clusters depend on the seeds
+    assert _top_share(s, on_bump) >= 0.8 and _top_share(s2, on_bump) >= 0.8
+
+
+def test_fpfh_breaks_ties_of_identical_normals_by_index():
+    # points with the same neighborhood get the same PCA normal up to rounding: PCL's source
+    # choice |n_s . d| < |n_t . d| is then a tie, which rounding broke either way (phi's
+    # sign, and its bin, flipped under a rotation)
+    rng = np.random.default_rng(0)
+    points = rng.normal(size=(12, 3))
+    normals = np.tile([0.0, 0.6, 0.8], (12, 1)) + 1e-15 * rng.normal(size=(12, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    base = fpfh(points, normals, neighbors=6)
+    for seed in range(10):
+        rotation = _rotation(seed)
+        assert np.allclose(fpfh(points @ rotation.T + 3.0, normals @ rotation.T, neighbors=6), base, atol=1e-12)
 
 
 def test_cluster_errors():

@@ -86,13 +86,26 @@ def default_clusters(n_points: int) -> int:
     return int(min(max(n_points // 100, 16), 1000, n_points))
 
 
-def _darboux(ps, ns, pt, nt):
-    """FPFH angle features of source/target pairs (rows), the source chosen as PCL does."""
+#: Below this difference of ``|n_s . d|`` and ``|n_t . d|`` (unit vectors) the two ends of a
+#: pair are a tie for the choice of the source; ties are broken by point index.
+_SOURCE_TIE = 1e-9
+
+
+def _darboux(ps, ns, pt, nt, source_index, target_index):
+    """FPFH angle features of source/target pairs (rows), the source chosen as PCL does.
+
+    PCL takes as source the end whose normal is closer to the line between them, and that
+    choice flips the sign of ``phi``. Two points with the same neighborhood have the same
+    PCA normal: an exact tie, which rounding would break one way for a scan and the other way
+    for the same scan moved (``phi`` then changed bin at random); a tie within
+    :data:`_SOURCE_TIE` takes the end of smaller index as source instead.
+    """
     d = pt - ps
     length = np.linalg.norm(d, axis=1)
     length = np.where(length > 0, length, 1.0)
     d = d / length[:, None]
-    swap = np.abs(np.einsum("ij,ij->i", ns, d)) < np.abs(np.einsum("ij,ij->i", nt, d))
+    gap = np.abs(np.einsum("ij,ij->i", ns, d)) - np.abs(np.einsum("ij,ij->i", nt, d))
+    swap = np.where(np.abs(gap) <= _SOURCE_TIE, target_index < source_index, gap < 0)
     ps, pt = np.where(swap[:, None], pt, ps), np.where(swap[:, None], ps, pt)
     ns, nt = np.where(swap[:, None], nt, ns), np.where(swap[:, None], ns, nt)
     d = np.where(swap[:, None], -d, d)
@@ -167,7 +180,7 @@ def fpfh(points, normals, *, neighbors: int = DEFAULT_NEIGHBORS, tree=None) -> n
         count = len(index)
         source = np.repeat(np.arange(rows.start, rows.start + count), k)
         target = index[:, 1:].reshape(-1)
-        alpha, phi, theta = _darboux(points[source], normals[source], points[target], normals[target])
+        alpha, phi, theta = _darboux(points[source], normals[source], points[target], normals[target], source, target)
         local = source - rows.start
         block = np.zeros((count, 3 * FPFH_BINS))
         for part, (values, lo, hi) in enumerate(((alpha, -1.0, 1.0), (phi, -1.0, 1.0), (theta, -np.pi, np.pi))):
