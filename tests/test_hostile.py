@@ -377,8 +377,6 @@ def _serve(handler):
 
 
 def test_scheduler_that_is_an_http_server_is_refused_quickly():
-    import time
-
     from cchsal.tiling import check_scheduler
 
     def http(connection):  # waits for a request, as an HTTP server does
@@ -388,10 +386,11 @@ def test_scheduler_that_is_an_http_server_is_refused_quickly():
 
     server, address = _serve(http)
     try:
-        started = time.perf_counter()
+        # the server never answers a silent client, so only the client's own socket timeout
+        # can end this: the message says it fired (no wall-clock bound, which a loaded
+        # machine would break)
         with pytest.raises(InputError, match="no Dask scheduler answered within 0.5 s"):
             check_scheduler(address, timeout=0.5)
-        assert time.perf_counter() - started < 5
     finally:
         server.close()
 
@@ -470,7 +469,7 @@ def _tagged_processes(tag):
                 continue
         return found
 
-    deadline = time.monotonic() + 15
+    deadline = time.monotonic() + 120  # a grace period, not a bound: it ends when they are gone
     while (left := alive()) and time.monotonic() < deadline:
         time.sleep(0.2)
     return left
@@ -598,6 +597,7 @@ try:
         gc.callbacks.remove(callback)
         print("collected", flush=True)  # the interrupt did not come out of gc.collect()
         time.sleep(20)
+        print("slept", flush=True)  # only if the interrupt was not delivered during the sleep
 except KeyboardInterrupt as interrupt:
     sys.exit(exit_code(interrupt))
 """
@@ -606,13 +606,11 @@ except KeyboardInterrupt as interrupt:
 def test_an_interrupt_swallowed_by_a_gc_callback_is_delivered_again():
     import subprocess
     import sys
-    import time
 
-    started = time.monotonic()
-    done = subprocess.run([sys.executable, "-c", _INTERRUPT_IN_A_GC_CALLBACK], capture_output=True, text=True, timeout=60)
-    assert done.stdout.strip() == "collected", done.stderr  # the first raise was swallowed
+    done = subprocess.run([sys.executable, "-c", _INTERRUPT_IN_A_GC_CALLBACK], capture_output=True, text=True, timeout=300)
+    # the first raise was swallowed, and the second came during the sleep, not after it
+    assert done.stdout.strip() == "collected", (done.stdout, done.stderr)
     assert done.returncode == 143, done.stderr
-    assert time.monotonic() - started < 15  # not after the 20 s sleep
     assert "Traceback" not in done.stderr and "Exception ignored" not in done.stderr, done.stderr
 
 

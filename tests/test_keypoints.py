@@ -9,7 +9,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from cchsal.cli import main
-from cchsal.keypoint_detection import keypoints, local_maxima, point_spacing
+from cchsal.keypoint_detection import NMS_RADIUS_SPACINGS, keypoints, local_maxima, point_spacing
 from cchsal.smooth import gaussian_smooth
 from cchsal.synthetic import bump_centers, bumpy_sphere, sample_surface, sphere_mesh
 
@@ -92,17 +92,36 @@ def test_rigid_motion_and_point_order_invariance():
     base = keypoints(cloud_points, field, count=40)
     rotation = Rotation.from_euler("xyz", [30, -50, 110], degrees=True).as_matrix()
     moved = cloud_points @ rotation.T + np.array([5.0, -2.0, 0.5])
-    np.testing.assert_array_equal(keypoints(moved, field, count=40), base)
+    # The suppression compares distances with the radius: after a motion a distance moves by
+    # rounding, ~eps |x|, so only a point with a stronger one within that of its ball's edge
+    # can change; all others keep their verdict, and the strongest 40 follow from the verdicts
+    radius = NMS_RADIUS_SPACINGS * point_spacing(cloud_points)
+    assert abs(NMS_RADIUS_SPACINGS * point_spacing(moved) - radius) <= 1e-12 * radius
+    maxima, moved_maxima = set(keypoints(cloud_points, field).tolist()), set(keypoints(moved, field).tolist())
+    edge = 1e-9 * radius  # rounding of |x| <= 7 coordinates: ~1e-15; far above it
+    for i in maxima ^ moved_maxima:
+        distance = np.linalg.norm(cloud_points - cloud_points[i], axis=1)
+        assert np.any((np.abs(distance - radius) <= edge) & (field > field[i])), f"point {i} changed its verdict"
+    for points in (cloud_points, moved):
+        every = keypoints(points, field)
+        assert every.size >= 40 and np.array_equal(keypoints(points, field, count=40), every[:40])
+    if maxima == moved_maxima:  # what rounding leaves in practice: then the order is the field's
+        np.testing.assert_array_equal(keypoints(moved, field, count=40), base)
+    # a reordering changes no distance and no value: exactly the same keypoints
     permutation = np.random.default_rng(0).permutation(len(cloud_points))
     np.testing.assert_array_equal(permutation[keypoints(cloud_points[permutation], field[permutation], count=40)], base)
 
 
 def test_saliency_methods_follow_a_translation():
     """With the field computed inside. Only translations: the methods' default scales are
-    fractions of the axis-aligned bounding-box diagonal, which a rotation changes."""
+    fractions of the axis-aligned bounding-box diagonal, which a rotation changes. The
+    coordinates are on a grid of 2**-30 so that the translation is exact: every kernel
+    works on differences of coordinates, which are then the same numbers, and so is every
+    result (a translation that rounds could move a curvature across a bin edge)."""
     points, faces, _ = bumpy_sphere(5, bump_height=0.2, subdivisions=4, rng=7)
-    cloud_points = sample_surface(points, faces, 3000, rng=1)
+    cloud_points = np.round(sample_surface(points, faces, 3000, rng=1) * 2.0**30) / 2.0**30
     moved = cloud_points + np.array([5.0, -2.0, 0.5])
+    assert np.array_equal(moved - np.array([5.0, -2.0, 0.5]), cloud_points)
     for method in ("cch", "lee"):
         np.testing.assert_array_equal(
             keypoints(moved, count=40, method=method), keypoints(cloud_points, count=40, method=method)

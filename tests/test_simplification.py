@@ -500,7 +500,7 @@ def test_turn_bound_of_90_degrees_is_the_flip_test_exactly():
 
 def small_bracket():
     """The benchmark's CAD part (:func:`cchsal.synthetic.bracket_mesh`) with 8-16-sided
-    cylinders (864 vertices, 1732 faces)."""
+    cylinders (about 860 vertices and 1730 faces)."""
     pytest.importorskip("pymeshlab")
     return bracket_mesh(sections=(16, 8, 12), max_edge=0.4)
 
@@ -521,9 +521,10 @@ def test_turn_bound_keeps_a_faceted_cad_part_where_the_flip_test_slides_along_cr
 
     points, faces = small_bracket()
     diagonal = np.linalg.norm(points.max(axis=0) - points.min(axis=0))
-    bounded = simplify(points, faces, target_faces=346, max_normal_turn=MAX_NORMAL_TURN_CLI)
-    flip_only = simplify(points, faces, target_faces=346)
-    assert len(bounded[1]) == len(flip_only[1]) == 346
+    target = len(faces) // 5  # from the part as MeshLab's booleans made it, not a count pinned here
+    bounded = simplify(points, faces, target_faces=target, max_normal_turn=MAX_NORMAL_TURN_CLI)
+    flip_only = simplify(points, faces, target_faces=target)
+    assert len(bounded[1]) == len(flip_only[1]) == target
     assert_manifold(bounded[1])
     assert off_surface(points, faces, *bounded) < 1e-9 * diagonal
     assert off_surface(points, faces, *flip_only) > 1e-3 * diagonal

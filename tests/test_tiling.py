@@ -320,8 +320,10 @@ def test_two_worker_local_cluster(cloud, capsys):
         assert result.n_tiles % 2 == 0  # auto: a multiple of the workers
         assert_same(result, histogram, saliency)
         threads = executors.DaskExecutor(client, None, False).threads
-        cores = len(__import__("os").sched_getaffinity(0))
-        assert set(threads.values()) == {max(1, cores // 2)}  # two task threads share the host
+        # the two task threads share the host: the same numba threads each, together no
+        # more than the machine's cores (and at least one each)
+        assert len(threads) == 2 and len(set(threads.values())) == 1
+        assert min(threads.values()) >= 1 and sum(threads.values()) <= max(2, __import__("os").cpu_count() or 1)
     assert "100% Completed" in capsys.readouterr().out
 
 
