@@ -29,6 +29,19 @@ and the cost per pair-visit (two passes over the pairs, times the cores used).
     nice .venv/bin/python benchmarks/bench_scale.py --sizes 1000000 3000000 --single-sizes 1000000 3000000
     nice .venv/bin/python benchmarks/bench_scale.py --sizes 10000000 --single-sizes --radius-fraction 0.01
     nice .venv/bin/python benchmarks/bench_scale.py --cli --sizes 1000000 --repeats 3
+
+``--neighbors-cli`` times the whole ``cchsal saliency`` of the sampled default
+(``--neighbors auto``) against the exact regional CCH (``--neighbors all``) where the exact
+run is affordable (``--exact-sizes``), alternating, each run in its own process (wall
+seconds, CPU seconds and peak RSS of that process from ``os.wait4``), and the agreement of
+the two (Pearson r, the share of the exact top 10 % in the default's top 10 %); with
+``--tiled-sizes`` also the default tiled (``--tiles auto``). ``--make-laz N PATH`` writes an
+N-point LAZ scan of the bunny (area-weighted samples plus Gaussian noise, in chunks with
+laspy, bounded memory) for the 100M-point tiled run:
+
+    nice -n 10 .venv/bin/python benchmarks/bench_scale.py --neighbors-cli --sizes 1000000 4000000 10000000 --exact-sizes 1000000
+    nice -n 10 .venv/bin/python benchmarks/bench_scale.py --make-laz 100000000 /work/scratch/bunny-100M.laz
+    nice -n 10 .venv/bin/python benchmarks/bench_scale.py --neighbors-cli --input /work/scratch/bunny-100M.laz --tiled-sizes 0
 """
 
 from __future__ import annotations
@@ -86,6 +99,34 @@ def make_cloud(n: int, folder: Path, seed: int = 0) -> None:
         curvature[start:stop] = np.sin(40 * p[:, 0]) * np.cos(30 * p[:, 1]) + p[:, 2] * 5
     points.flush()
     curvature.flush()
+
+
+def make_laz(n: int, path: Path, *, noise: float = 2e-4, seed: int = 0, block: int = 2_000_000) -> None:
+    """An n-point LAZ (or LAS) scan: the bunny's surface sampled area-weighted plus Gaussian noise.
+
+    Written chunk by chunk (``block`` points in memory at a time) through cchsal's LAS writer;
+    the noise's standard deviation is ``noise`` x the bounding-box diagonal per coordinate.
+    """
+    import laspy
+
+    from cchsal.io import read
+    from cchsal.io.las import new_las_header, open_las_writer
+    from cchsal.synthetic import sample_surface
+
+    mesh = read(BUNNY)
+    lo, hi = mesh.points.min(0), mesh.points.max(0)
+    sigma = noise * float(np.linalg.norm(hi - lo))
+    header = new_las_header(lo - 10 * sigma, hi + 10 * sigma)
+    rng = np.random.default_rng(seed)
+    with open_las_writer(path, header) as writer:
+        for start in range(0, n, block):
+            m = min(block, n - start)
+            p = sample_surface(mesh.points, mesh.faces, m, rng=rng)
+            p += rng.normal(scale=sigma, size=p.shape)
+            np.clip(p, lo - 10 * sigma, hi + 10 * sigma, out=p)
+            record = laspy.ScaleAwarePointRecord.zeros(m, header=writer.header)
+            record.x, record.y, record.z = p[:, 0], p[:, 1], p[:, 2]
+            writer.write_points(record)
 
 
 def radius_for(folder: Path, fraction: float) -> float:
@@ -228,6 +269,105 @@ def cli_main(args, base: Path) -> None:
     print(f"\nload average at end {os.getloadavg()[0]:.1f}")
 
 
+def timed_cli(folder: Path, *arguments) -> dict:
+    """One ``cchsal saliency`` in its own process: wall s, CPU s (user + system) and peak RSS MB."""
+    command = [sys.executable, "-m", "cchsal", "saliency", *map(str, arguments), "--quiet"]
+    t0 = time.perf_counter()
+    process = subprocess.Popen(command, cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _, status, usage = os.wait4(process.pid, 0)
+    wall = time.perf_counter() - t0
+    stdout, stderr = process.stdout.read(), process.stderr.read()
+    process.stdout.close(), process.stderr.close()
+    process.returncode = os.waitstatus_to_exitcode(status)
+    if process.returncode != 0:
+        raise RuntimeError(f"{' '.join(command)} failed ({process.returncode}): {stderr.strip()[-2000:]}")
+    return dict(wall_s=wall, cpu_s=usage.ru_utime + usage.ru_stime, rss_mb=usage.ru_maxrss / 1024.0, stdout=stdout)
+
+
+def agreement(exact, other, share: float = 0.1) -> tuple:
+    """Pearson r and the share of ``exact``'s top ``share`` in ``other``'s top ``share``."""
+    exact, other = np.asarray(exact, np.float64), np.asarray(other, np.float64)
+    t = max(1, int(round(share * len(exact))))
+    a = np.argpartition(exact, len(exact) - t)[-t:]
+    b = np.argpartition(other, len(other) - t)[-t:]
+    return float(np.corrcoef(exact, other)[0, 1]), len(np.intersect1d(a, b)) / t
+
+
+def neighbors_main(args, base: Path) -> None:
+    """Whole CLI: the sampled default against --neighbors all (where affordable) and tiled."""
+    load = os.getloadavg()
+    print(
+        f"whole CLI, cores {len(os.sched_getaffinity(0))}, load average at start {load[0]:.1f} / {load[1]:.1f} / "
+        f"{load[2]:.1f}, neighbors {args.neighbors}",
+        flush=True,
+    )
+    rows = []
+    sizes = [0] if args.input else args.sizes
+    for n in sizes:
+        folder = base / f"n{n}"
+        folder.mkdir()
+        if args.input:
+            source = Path(args.input).resolve()
+        else:
+            spawn("make", folder, n)
+            (folder / "curvature.npy").unlink()
+            source = folder / "points.npy"
+        exact = n in args.exact_sizes
+        tiled = n in args.tiled_sizes
+        in_memory = not args.input or n in args.sizes
+        if in_memory:  # numba's cache loaded once, outside the clock
+            timed_cli(folder, source, "-o", "warm.npy", "--neighbors", args.neighbors)
+        runs = {"default": [], "all": [], "tiled": []}
+        for _ in range(args.repeats):  # alternating, so that each sees the same load on average
+            if in_memory:
+                runs["default"].append(timed_cli(folder, source, "-o", "default.npy", "--neighbors", args.neighbors))
+            if exact:
+                runs["all"].append(timed_cli(folder, source, "-o", "all.npy", "--neighbors", "all"))
+            if tiled:
+                runs["tiled"].append(timed_cli(
+                    folder, source, "-o", "tiled.npy", "--neighbors", args.neighbors, "--tiles", "auto",
+                    "--workers", args.workers, "--work-dir", folder,
+                ))  # fmt: skip
+            print(
+                f"N = {n:,}: " + ", ".join(f"{k} {v[-1]['wall_s']:.1f} s" for k, v in runs.items() if v)
+                + f", load {os.getloadavg()[0]:.1f}",
+                flush=True,
+            )
+        row = {"n": n if n else None, "runs": runs}
+        for kind, done in runs.items():
+            if done:
+                row[kind] = sorted(done, key=lambda r: r["wall_s"])[len(done) // 2]
+        if exact and in_memory:
+            row["agreement"] = agreement(np.load(folder / "all.npy"), np.load(folder / "default.npy"))
+        if tiled and in_memory:
+            a, b = np.load(folder / "default.npy", mmap_mode="r"), np.load(folder / "tiled.npy", mmap_mode="r")
+            row["tiled_equal"] = bool(np.array_equal(a, b))
+        if row["n"] is None:
+            row["n"] = len(np.load(folder / "tiled.npy", mmap_mode="r"))
+        rows.append(row)
+        for name in folder.iterdir():
+            if name.is_file():
+                name.unlink()
+    first = rows[0].get("default")
+    print(f"\nmedian of {args.repeats} alternating run(s) each (wall s, CPU s, peak RSS MB of the process)")
+    print(
+        "\n| N | default s (CPU s) | default RSS MB | / first N | --neighbors all s (CPU s) | default / all "
+        "| Pearson r | top-10 % overlap | tiled s (CPU s) | tiled RSS MB | tiled == default |"
+    )
+    print("|" + "---|" * 11)
+    for row in rows:
+        d, a, t = row.get("default"), row.get("all"), row.get("tiled")
+        cells = [f"{row['n']:,}"]
+        cells += [f"{d['wall_s']:.1f} ({d['cpu_s']:.0f})", f"{d['rss_mb']:.0f}", f"{d['wall_s'] / first['wall_s']:.2f}"] if d and first else ["-"] * 3
+        cells += [f"{a['wall_s']:.1f} ({a['cpu_s']:.0f})", f"{d['wall_s'] / a['wall_s']:.3f}"] if a and d else ["-"] * 2
+        r, overlap = row.get("agreement", (None, None))
+        cells += [f"{r:.4f}", f"{100 * overlap:.1f} %"] if r is not None else ["-"] * 2
+        cells += [f"{t['wall_s']:.1f} ({t['cpu_s']:.0f})", f"{t['rss_mb']:.0f}"] if t else ["-"] * 2
+        cells.append(str(row["tiled_equal"]) if "tiled_equal" in row else "-")
+        print("| " + " | ".join(cells) + " |")
+    print(f"\nload average at end {os.getloadavg()[0]:.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--sizes", type=int, nargs="+", default=[1_000_000, 3_000_000])
@@ -240,12 +380,28 @@ def main() -> None:
     parser.add_argument("--method", choices=["cch", "cch-paper"], default="cch")
     parser.add_argument("--cli", action="store_true", help="time the whole command line instead (see above)")
     parser.add_argument("--work", type=Path, default=None, help="folder for the clouds and tiles (default: a temp dir)")
+    parser.add_argument("--neighbors-cli", action="store_true", help="time the sampled default against --neighbors all (see above)")
+    parser.add_argument("--neighbors", default="auto", help="--neighbors of the default runs (default auto)")
+    parser.add_argument("--exact-sizes", type=int, nargs="*", default=[1_000_000], help="sizes also run with --neighbors all")
+    parser.add_argument("--tiled-sizes", type=int, nargs="*", default=[], help="sizes also run with --tiles auto (0: --input)")
+    parser.add_argument("--input", default=None, help="--neighbors-cli on this file (tiled only unless its size is in --sizes)")
+    parser.add_argument("--make-laz", nargs=2, metavar=("N", "PATH"), help="write an N-point noisy bunny scan and exit")
     parser.add_argument("--child", nargs="+", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.child:
         child(args.child)
         return
+    if args.make_laz:
+        t0 = time.perf_counter()
+        make_laz(int(args.make_laz[0]), Path(args.make_laz[1]))
+        print(f"{args.make_laz[1]}: {int(args.make_laz[0]):,} points in {time.perf_counter() - t0:.0f} s, peak RSS {peak_rss_mb():.0f} MB")
+        return
     base = Path(tempfile.mkdtemp(prefix="cchsal-bench-", dir=args.work))
+    if args.neighbors_cli:
+        if args.input:
+            args.sizes = [n for n in args.sizes if n in args.tiled_sizes and n]
+        neighbors_main(args, base)
+        return
     if args.cli:
         cli_main(args, base)
         return

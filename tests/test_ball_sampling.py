@@ -1,0 +1,156 @@
+"""Sampled balls (cchsal.ball_sampling): the levels against their definition, the definition's claims.
+
+The twin (tests/sampled_twin.py) writes the estimator out from its definition; here the
+library's levels are checked against the twin's, and the twin against the claims of the
+definition: the exact regional CCH when every ball fits in M, at most M neighbors per
+ball, the level the smallest that fits.
+"""
+
+import numpy as np
+import pytest
+from sampled_twin import ball_pairs, center_levels, levels_twin, sampled_regional, splitmix64
+
+from cchsal import synthetic
+from cchsal.ball_sampling import (
+    MAX_LEVEL,
+    build_levels,
+    check_neighbors,
+    check_seed,
+    count_bound,
+    level_sizes,
+    point_hashes,
+    point_levels,
+    top_level,
+)
+from cchsal.cch import bins_for, default_radius
+from cchsal.curvature import gaussian_curvature
+from cchsal.regional import regional_cch_saliency
+
+
+@pytest.mark.parametrize("seed", [0, 1, 977, 2**63 + 5, 2**64 - 1])
+def test_levels_are_the_definitions(seed):
+    got = point_levels(np.arange(5000), seed)
+    assert got.dtype == np.uint8
+    np.testing.assert_array_equal(got, levels_twin(5000, seed))
+    key = splitmix64(seed)
+    assert [int(h) for h in point_hashes([0, 4999], seed)] == [splitmix64(0 ^ key), splitmix64(4999 ^ key)]
+
+
+def test_levels_depend_on_the_index_alone_and_halve():
+    index = np.arange(1 << 18)
+    levels = point_levels(index, 3)
+    # any subset, in any order, gets the same levels from its indices
+    rng = np.random.default_rng(0)
+    subset = rng.permutation(index)[:1000]
+    np.testing.assert_array_equal(point_levels(subset, 3), levels[subset])
+    assert levels.max() <= MAX_LEVEL
+    # P(l >= L) = 2^-L: the counts within 5 binomial standard deviations
+    n = len(index)
+    for level in range(8):
+        p = 2.0**-level
+        assert abs(int((levels >= level).sum()) - n * p) <= 5 * np.sqrt(n * p * (1 - p)) + 1e-9
+    # another seed draws other levels
+    assert (point_levels(index, 4) != levels).mean() > 0.4
+
+
+def test_check_neighbors_and_seed():
+    assert check_neighbors("auto") == "auto" and check_neighbors("all") == "all"
+    assert check_neighbors(np.int64(7)) == 7
+    for bad, kind, match in [
+        (0, ValueError, "neighbors must be 'auto', 'all' or an integer >= 1; got 0"),
+        (-3, ValueError, "got -3"),
+        ("some", ValueError, "got 'some'"),
+        (2.5, TypeError, "got 2.5"),
+        (True, TypeError, "got True"),
+    ]:
+        with pytest.raises(kind, match=match):
+            check_neighbors(bad)
+    with pytest.raises(ValueError, match="seed must lie in"):
+        check_seed(-1)
+    with pytest.raises(TypeError, match="seed must be an integer"):
+        check_seed(1.0)
+    with pytest.raises(ValueError, match="index must be >= 0"):
+        point_levels([-1])
+    with pytest.raises(TypeError, match="index must hold integer"):
+        point_levels([0.5])
+
+
+def cloud(n=1500, seed=2):
+    rng = np.random.default_rng(seed)
+    points = rng.random((n, 3)) * [1.0, 1.0, 0.05]
+    return points, np.sin(7 * points[:, 0]) * np.cos(5 * points[:, 1]) + 0.1 * rng.normal(size=n)
+
+
+def test_the_definition_with_every_ball_in_m_is_the_exact_regional_cch():
+    # the claim "M >= the largest ball reads every pair and is the exact regional CCH"
+    points, faces, _ = synthetic.bumpy_sphere(subdivisions=3, rng=0)
+    curvature = gaussian_curvature(points, faces)
+    r, k = default_radius(points), bins_for(len(points))
+    exact = regional_cch_saliency(points, curvature, radius=r, bins=k)
+    twin, details = sampled_regional(points, curvature, r, k, 2 * len(points), details=True)
+    assert (details["center_levels"] == 0).all()
+    # the fixed-point rounding of the kernels: each term within 2^-37 of max |W| ~ 2^-33
+    np.testing.assert_allclose(twin, exact, rtol=0, atol=1e-12 * exact.max())
+
+
+@pytest.mark.parametrize("m", [1, 5, 40])
+def test_the_sample_holds_at_most_m_and_its_level_is_the_smallest(m):
+    points, _ = cloud()
+    n, r = len(points), 0.12
+    levels = levels_twin(n, 0)
+    i, j, d = (np.concatenate(a) for a in zip(*ball_pairs(points, r)))
+    level = center_levels(i, j, n, levels, m)
+    other = i != j
+    for c in range(0, n, 37):
+        neighbors = j[other & (i == c)]
+        at = (levels[neighbors] >= level[c]).sum()
+        assert at <= m
+        if level[c] > 0:
+            assert (levels[neighbors] >= level[c] - 1).sum() > m
+    s, details = sampled_regional(points, np.arange(n) % 11, r, 11, 2 * m, details=True)
+    assert details["sample_sizes"].max() <= m and details["spread_sample_sizes"].max() <= 2 * m
+    assert np.isfinite(s).all() and (s >= 0).all()
+
+
+def test_the_sampled_estimate_converges_to_the_exact_one():
+    # a sanity check of the definition (the study's table is docs/neighbors.md): the error
+    # falls as M grows and vanishes once every ball fits
+    points, curvature = cloud(2500)
+    r, k = 0.15, 40
+    exact = regional_cch_saliency(points, curvature, radius=r, bins=k)
+    errors = [np.abs(sampled_regional(points, curvature, r, k, m) - exact).max() for m in (8, 64, 5000)]
+    assert errors[0] > errors[1] > errors[2] and errors[2] <= 1e-12 * exact.max()
+
+
+def test_level_sizes_top_level_and_count_bound():
+    sizes = level_sizes(5000, 7, block=1000)  # blocks: the same as one pass
+    np.testing.assert_array_equal(sizes, np.bincount(levels_twin(5000, 7), minlength=33)[::-1].cumsum()[::-1])
+    top = top_level(sizes, 40)
+    assert sizes[top] <= 40 < sizes[top - 1]
+    assert count_bound(sizes, 40) == 1 + 40 * 2**top
+    assert top_level(sizes, 5000) == 0
+
+
+@pytest.mark.parametrize("n", [3000, 20])
+def test_build_levels_stacks_each_level_in_row_order(n):
+    rng = np.random.default_rng(5)
+    points = rng.random((n, 3))
+    levels = point_levels(np.arange(n) * 3 + 11, 2)  # the indices of a subset of a cloud
+    top = 6
+    stack = build_levels(points, levels, 0.1, top)
+    assert stack.top == top and len(stack.point_start) == top + 2
+    for level in range(top + 1):
+        lo, hi = stack.point_start[level], stack.point_start[level + 1]
+        members = np.flatnonzero(levels >= level)
+        assert sorted(stack.rows[lo:hi]) == list(members)
+        np.testing.assert_array_equal(stack.levels[lo:hi], levels[stack.rows[lo:hi]])
+        np.testing.assert_array_equal(stack.xs[lo:hi], points[stack.rows[lo:hi], 0])
+        rows = stack.row_start[stack.row_start_start[level] : stack.row_start_start[level + 1]]
+        keys = stack.row_keys[stack.key_start[level] : stack.key_start[level + 1]]
+        assert rows[0] == lo and rows[-1] == hi and len(rows) == len(keys) + 1
+        assert (np.diff(keys) > 0).all()
+        for t in range(len(keys)):  # within a row, sorted by x
+            assert (np.diff(stack.xs[rows[t] : rows[t + 1]]) >= 0).all()
+        if len(stack.dense_rows):
+            table = stack.dense_rows[stack.dense_start[level] : stack.dense_start[level + 1]]
+            np.testing.assert_array_equal(table[keys], np.arange(len(keys)))
