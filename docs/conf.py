@@ -88,20 +88,86 @@ per-point value ``(n,) float``. This page is made from the package at each build
 """
 
 
+def _summary(module) -> str:
+    """The first line of a module's docstring."""
+    lines = (module.__doc__ or "").strip().splitlines()
+    return lines[0].strip() if lines else ""
+
+
+def _module_page(name: str, packages: dict) -> str:
+    """The page of one module: its docstring and its members (a package lists what it
+    takes from its modules, which document them)."""
+    title = name.replace("_", r"\_")
+    head = f"{title}\n{'=' * len(title)}\n\n.. automodule:: {name}\n"
+    if name == "cchsal":
+        return head + "\nThe names of ``cchsal.__all__`` each have a page: :doc:`/api/index`.\n"
+    if name not in packages:
+        return head + "   :members:\n"
+    package = packages[name]
+    if package["own"]:
+        head += f"   :members: {', '.join(package['own'])}\n"
+    if package["exported"]:
+        rows = "\n".join(f"   ~{item}" for item in package["exported"])
+        head += ("\nNames it exports from its modules:\n\n.. currentmodule:: None\n\n"
+                 f".. autosummary::\n   :nosignatures:\n\n{rows}\n")
+    return head
+
+
+def _write(path: Path, body: str) -> None:
+    if not path.exists() or path.read_text() != body:
+        path.write_text(body)
+
+
 def write_api_index(app=None) -> None:
-    """docs/api/index.rst: two autosummary lists made from the package itself."""
+    """docs/api: index.rst (an autosummary of the top-level names, a list of the modules)
+    and one page per module, all made from the package itself."""
+    import importlib
+
     out = HERE / "api"
-    out.mkdir(parents=True, exist_ok=True)
+    (out / "modules").mkdir(parents=True, exist_ok=True)
+    packages = package_exports()
+    modules = public_modules()
+    for name in modules:
+        _write(out / "modules" / f"{name}.rst", _module_page(name, packages))
+    for stale in (out / "modules").glob("*.rst"):
+        if stale.stem not in modules:
+            stale.unlink()
     names = "\n".join(f"   ~cchsal.{name}" for name in top_level_names())
-    modules = "\n".join(f"   {name}" for name in public_modules())
+    listing = "\n".join(
+        f"- :mod:`{name}`: {_summary(importlib.import_module(name))}" for name in modules
+    )
+    toctree = "\n".join(f"   modules/{name}" for name in modules)
     body = (
         f"{API_INTRO}\nTop-level names\n---------------\n\n"
         f".. autosummary::\n   :toctree: generated\n   :nosignatures:\n\n{names}\n\n"
-        f"Modules\n-------\n\n.. autosummary::\n   :toctree: modules\n\n{modules}\n"
+        f"Modules\n-------\n\n{listing}\n\n.. toctree::\n   :hidden:\n\n{toctree}\n"
     )
-    path = out / "index.rst"
-    if not path.exists() or path.read_text() != body:
-        path.write_text(body)
+    _write(out / "index.rst", body)
+
+
+def package_exports() -> dict[str, dict[str, list[str]]]:
+    """Per package: the canonical names of what its ``__all__`` takes from its submodules
+    (their module pages document them: a second description would clash), and its own names."""
+    import importlib
+    import types
+
+    out = {}
+    for name in public_modules():
+        module = importlib.import_module(name)
+        if name == "cchsal" or not hasattr(module, "__path__"):
+            continue
+        exported, own = [], []
+        for member in getattr(module, "__all__", []):
+            obj = getattr(module, member)
+            home = getattr(obj, "__module__", None)
+            if isinstance(obj, types.ModuleType):
+                continue
+            if home and home != name and home.startswith(name + ".") and hasattr(obj, "__qualname__"):
+                exported.append(f"{home}.{obj.__qualname__}")
+            else:
+                own.append(member)
+        out[name] = {"exported": exported, "own": own}
+    return out
 
 
 write_api_index()  # before autosummary reads the sources
