@@ -169,7 +169,7 @@ def test_bad_options_raise(sphere, kwargs, error, match):
         ([["a", "b", "c"]], None, TypeError, "points must be an"),
         (np.eye(3), [[0, 1, 3]], ValueError, r"faces index vertices in \[0, 3\)"),
         (np.eye(3), [[0.5, 1, 2]], TypeError, "faces must hold integer vertex indices"),
-        (np.ones((10, 3)), None, ValueError, "all points are equal, so a radius relative"),
+        (np.ones((10, 3)), None, ValueError, "all points are equal, so the default radius"),
     ],
 )  # fmt: skip
 def test_bad_geometry_raises(points, faces, error, match):

@@ -17,6 +17,7 @@ from cchsal.tiling import engine, executors, selection, tasks
 from cchsal.tiling.layout import plan_layout
 from cchsal.cch import cch_histogram, cch_saliency
 from cchsal.regional import regional_cch_saliency
+from cchsal.settings import CCHSettings
 from cchsal.curvature import gaussian_curvature
 from cchsal.errors import InputError
 from cchsal.tiling import (
@@ -244,7 +245,7 @@ def test_every_neighbor_of_a_core_point_is_in_its_tile():
         core_owner = np.full(len(points), -1)
         d2 = ((points[:, None] - points[None]) ** 2).sum(-1)
         for tile in range(layout.n_tiles):
-            task = tasks.TileTask(tile, work, layout.rectangle(tile), layout.axes, 0, 0, radius, 1, (0, 0), "", None)
+            task = tasks.TileTask(tile, work, layout.rectangle(tile), layout.axes, 0, 0, CCHSettings(radius=radius, bins=1), "", None)
             core, core_index = task.load(with_halo=False)
             _, index = task.load()
             assert counts[tile, 0] == len(core_index) and counts[tile].sum() == len(index)

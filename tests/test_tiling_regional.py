@@ -7,6 +7,7 @@ from scipy.spatial import cKDTree
 from cchsal.cch import cch_histogram, cch_saliency, histogram_totals, self_saliency_sums
 from cchsal.neighbors import build_grid
 from cchsal.regional import regional_cch_saliency
+from cchsal.settings import CCHSettings
 from cchsal.tiling import PointSource, engine, tasks, tiled_cch
 from cchsal.tiling.cross import cross_saliency_sums, kept_counts
 from cchsal.tiling.layout import plan_layout
@@ -79,7 +80,7 @@ def test_each_cross_tile_pair_is_visited_once(sheet, tmp_path):
     for tile in range(layout.n_tiles):
         task = tasks.TileTask(
             tile=tile, work=str(tmp_path), rectangle=layout.rectangle(tile), axes=layout.axes,
-            n_core=int(counts[tile, 0]), n_halo=int(counts[tile, 1]), radius=RADIUS, bins=1, bounds=(0.0, 0.0),
+            n_core=int(counts[tile, 0]), n_halo=int(counts[tile, 1]), settings=CCHSettings(radius=RADIUS, bins=1),
             curvature_path="", threads=None,
         )
         core, core_index = task.load(with_halo=False)

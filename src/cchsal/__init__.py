@@ -43,6 +43,7 @@ from cchsal.regional import cooccurrence_sum, pair_information, regional_cch_sal
 from cchsal.registration import ICPResult, register, registration_errors, rotation_about_axis
 from cchsal.rendering import render, save_png, write_html
 from cchsal.sampling import sample_by_saliency
+from cchsal.settings import CCHSettings, resolve_cch_settings
 from cchsal.simplification import saliency_weights, simplify
 from cchsal.smooth import gaussian_smooth
 from cchsal.tiling import TiledResult, saliency_file, tiled_cch, tiled_cch_saliency
@@ -56,6 +57,7 @@ del _old, _module
 
 __all__ = [
     "__version__",
+    "CCHSettings",
     "CoarseResult",
     "ICPResult",
     "InputError",
@@ -87,6 +89,7 @@ __all__ = [
     "register",
     "registration_errors",
     "render",
+    "resolve_cch_settings",
     "rotation_about_axis",
     "saliency",
     "saliency_details",

@@ -41,58 +41,26 @@ Co-Occurrence Histograms", IEEE Access.
 
 from __future__ import annotations
 
-import math
-
 import numba
 import numpy as np
 from numba import njit
 
-from cchsal._resources import check_allocation
 from cchsal._threads import run_tasks, task_bounds
-from cchsal._validate import as_points, as_values, bbox_diagonal, one_of, percentile_pair, positive_int
-from cchsal.defaults import CLIP_PERCENTILES, RADIUS_FRACTION
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_pairs, check_radius, forward_candidate_ranges, locality_order
+from cchsal._validate import as_points, as_values, one_of, percentile_pair, positive_int
+from cchsal.defaults import CLIP_PERCENTILES
+from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_radius, forward_candidate_ranges, locality_order
+# bins_for, check_bins and QUANTIZATIONS are defined in cchsal.settings and stay importable from here
+from cchsal.settings import QUANTIZATIONS, CCHSettings, bins_for, cch_radius, check_bins, settings_or_options
 
-QUANTIZATIONS = ("uniform", "clipped")
 #: Below this many (center, neighbor) combinations the per-thread histograms are int32.
 _INT32_PAIR_LIMIT = 2**31
 #: Packed per-point sums (kept count low, hsum high) must stay below this bound in int64.
 _PACK_LIMIT = 2.0**62
 
 
-def bins_for(n: int) -> int:
-    """Number of CCH bins for ``n`` points, the paper's ``k = (N²/2)^(2/(log10 N + 1))``.
-
-    Parameters
-    ----------
-    n : int
-        Number of points, >= 1.
-
-    Returns
-    -------
-    k : int
-        Rounded to the nearest integer; at least 1. It tends to 10**4 as n grows.
-
-    Raises
-    ------
-    ValueError, TypeError
-        ``n`` not an integer >= 1.
-
-    Examples
-    --------
-    >>> bins_for(2904), bins_for(35947), bins_for(10**6)
-    (931, 1485, 2201)
-    """
-    n = positive_int(n, "n")
-    if n == 1:
-        return 1
-    k = (n * n / 2.0) ** (2.0 / (math.log10(n) + 1.0))
-    return max(1, int(round(k)))
-
-
 def default_radius(points) -> float:
-    """The paper's ball radius: 4 % of the bounding-box diagonal."""
-    return RADIUS_FRACTION * bbox_diagonal(np.asarray(points, dtype=np.float64))
+    """The paper's ball radius: 4 % of the bounding-box diagonal (:func:`cchsal.settings.cch_radius`)."""
+    return cch_radius(points)
 
 
 def quantize(curvature, bins: int, *, quantization: str = "uniform", clip_percentiles=CLIP_PERCENTILES):
@@ -752,36 +720,14 @@ def inverted_pmf(histogram) -> np.ndarray:
     return np.where((p > 0) & (p <= threshold), threshold - p, 0.0)
 
 
-def check_bins(bins) -> int:
-    """``bins`` as an int >= 1 whose k x k histograms (one per thread) fit in memory.
-
-    Raises
-    ------
-    ValueError, TypeError
-        For a non-integer, a value < 1, or more bins than memory can hold.
-    """
-    bins = positive_int(bins, "bins")
-    copies = numba.get_num_threads() + 2  # a partial histogram per thread, the total, P
-    check_allocation(copies * 8.0 * bins * bins, f"bins={bins:,} ({copies} histograms of {bins:,} x {bins:,})")
-    return bins
-
-
-def _prepare(points, curvature, radius, bins, quantization, clip_percentiles):
+def _prepare(points, curvature, settings, radius, bins, quantization, clip_percentiles):
     points = as_points(points)
     curvature = as_values(curvature, points.shape[0], "curvature")
-    one_of(quantization, "quantization", QUANTIZATIONS)
-    if radius is None:
-        radius = default_radius(points)
-        if radius == 0.0:
-            raise ValueError(
-                "all points are equal, so the default radius (4 % of the bounding-box diagonal) is 0; "
-                "give radius explicitly"
-            )
-    radius = check_radius(radius)
-    check_pairs(points, radius)  # before any pass: a radius far beyond the spacing is N^2
-    bins = bins_for(points.shape[0]) if bins is None else check_bins(bins)
-    point_bins = quantize(curvature, bins, quantization=quantization, clip_percentiles=clip_percentiles)
-    return points, radius, bins, point_bins
+    settings = settings_or_options(settings, points, radius=radius, bins=bins, quantization=quantization,
+                                   clip_percentiles=clip_percentiles, spread=None)  # fmt: skip
+    point_bins = quantize(curvature, settings.bins, quantization=settings.quantization,
+                          clip_percentiles=settings.clip_percentiles)  # fmt: skip
+    return points, settings.radius, settings.bins, point_bins
 
 
 def cch_histogram(
@@ -792,6 +738,7 @@ def cch_histogram(
     bins=None,
     quantization: str = "uniform",
     clip_percentiles=CLIP_PERCENTILES,
+    settings: CCHSettings | None = None,
 ):
     """The curvature co-occurrence histogram H of eq. 1 and the bin of every point.
 
@@ -808,6 +755,9 @@ def cch_histogram(
         See :func:`quantize`. ``"uniform"`` is the paper's.
     clip_percentiles : (2,) float
         Percentiles bounding the ``"clipped"`` quantization.
+    settings : CCHSettings, optional
+        All of the above at once, from :func:`cchsal.settings.resolve_cch_settings` (then
+        leave them out).
 
     Returns
     -------
@@ -834,7 +784,7 @@ def cch_histogram(
     >>> h.tolist(), b.tolist()
     ([[1, 1], [1, 2]], [0, 1, 1])
     """
-    points, radius, bins, point_bins = _prepare(points, curvature, radius, bins, quantization, clip_percentiles)
+    points, radius, bins, point_bins = _prepare(points, curvature, settings, radius, bins, quantization, clip_percentiles)
     grid = build_grid(points, radius)
     # centers = neighbors: each unordered pair once (N = 100k bunny samples, one thread:
     # 0.16 s CPU against 0.33 s for partial_histogram)
@@ -849,6 +799,7 @@ def cch_saliency(
     bins=None,
     quantization: str = "uniform",
     clip_percentiles=CLIP_PERCENTILES,
+    settings: CCHSettings | None = None,
 ):
     """CCH saliency of every point (eqs. 1–5).
 
@@ -865,6 +816,9 @@ def cch_saliency(
         See :func:`quantize`.
     clip_percentiles : (2,) float
         Percentiles bounding the ``"clipped"`` quantization.
+    settings : CCHSettings, optional
+        All of the above at once, from :func:`cchsal.settings.resolve_cch_settings` (then
+        leave them out).
 
     Returns
     -------
@@ -890,7 +844,7 @@ def cch_saliency(
     >>> cch_saliency(pts, [0.0, 1.0, 1.0], radius=1.5, bins=2).round(3).tolist()
     [0.1, 0.05, 0.0]
     """
-    points, radius, bins, point_bins = _prepare(points, curvature, radius, bins, quantization, clip_percentiles)
+    points, radius, bins, point_bins = _prepare(points, curvature, settings, radius, bins, quantization, clip_percentiles)
     grid = build_grid(points, radius)
     # centers = neighbors: each unordered pair once in both passes (N = 100k, one thread:
     # 0.42 s CPU against 0.67 s for partial_histogram + partial_saliency)

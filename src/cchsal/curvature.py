@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._validate import as_faces, as_points, one_of, positive, positive_int
+from ._validate import as_faces, as_points, as_values, one_of, positive, positive_int
 from ._threads import run_tasks, task_bounds
 from .neighbors import TASK_CENTERS, build_grid, candidate_ranges, kth_nearest_distances, locality_order
 
@@ -980,3 +980,42 @@ def principal_curvatures(
     points, faces, _ = _inputs(points, faces, "quadric", ("quadric",), ())
     out = _quadric(points, faces, neighbors, radius, normals)
     return out[:, 2].copy(), out[:, 3].copy()
+
+
+def curvature_values(points, faces, curvature, *, kind: str, method: str = "this method"):
+    """Per-point curvature from an estimator name or given values (what every saliency method reads).
+
+    Parameters
+    ----------
+    points : (n, 3) float64
+    faces : (f, 3) int64 or None
+    curvature : str or (n,) float
+        An estimator name of ``kind`` or the values themselves.
+    kind : {"gaussian", "mean"}
+    method : str
+        Saliency method name, for the error message.
+
+    Returns
+    -------
+    values : (n,) float64
+    curvature_method : str
+        The estimator name, or ``"given"``.
+
+    Raises
+    ------
+    ValueError
+        An estimator name not of ``kind``, or values of the wrong shape or not finite.
+    TypeError
+        Values that are not numbers.
+    """
+    one_of(kind, "kind", ("gaussian", "mean"))
+    if isinstance(curvature, str):
+        names = GAUSSIAN_METHODS if kind == "gaussian" else MEAN_METHODS
+        if curvature not in names:
+            raise ValueError(
+                f"{method} uses {kind} curvature: curvature must be one of {', '.join(map(repr, names))} "
+                f"or an (n,) array; got {curvature!r}"
+            )
+        estimate = gaussian_curvature if kind == "gaussian" else mean_curvature
+        return estimate(points, faces, method=curvature), curvature
+    return as_values(curvature, len(points), "curvature"), "given"

@@ -44,18 +44,26 @@ A row only describes; it holds no state, so the table is safe to read from any t
 from __future__ import annotations
 
 import inspect
-import numbers
 import time
 from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
 
-from cchsal._validate import MAX_COORDINATE, as_points, as_values, bbox_diagonal, one_of, positive
-from cchsal.neighbors import check_pairs, check_radius
+from cchsal._validate import as_points, one_of, positive
+from cchsal.baselines import cluster_saliency, spectral_saliency, surface_variation_saliency
+from cchsal.baselines.cluster import DEFAULT_NEIGHBORS, default_clusters
+from cchsal.baselines.spectral import DEFAULT_EIGENVALUES, DEFAULT_TARGET_VERTICES
+from cchsal.baselines.surface_variation import default_scales
+from cchsal.cch import cch_saliency
 from cchsal.curvature import GAUSSIAN_METHODS as GAUSSIAN_ESTIMATORS
 from cchsal.curvature import MEAN_METHODS as MEAN_ESTIMATORS
-from cchsal.defaults import CLIP_PERCENTILES, DEFAULT_QUANTIZATION, LEE_SCALES, RADIUS_FRACTION, SPREAD_FRACTION
+from cchsal.curvature import curvature_values
+from cchsal.defaults import CLIP_PERCENTILES, DEFAULT_QUANTIZATION, LEE_SCALES, SPREAD_FRACTION
+from cchsal.lee import lee_default_eps, lee_saliency
+from cchsal.neighbors import check_pairs
+from cchsal.regional import regional_cch_saliency
+from cchsal.settings import CCHSettings, EqualPointsError, cch_radius, settings_or_options  # noqa: F401 - cch_radius is public here too
 
 
 @dataclass
@@ -148,127 +156,21 @@ class Method:
             raise TypeError(f"method {self.name!r} takes {takes}; got {', '.join(map(repr, unknown))}")
 
 
-def curvature_values(points, faces, curvature, *, kind: str, method: str = "this method"):
-    """Per-point curvature from an estimator name or given values.
-
-    Parameters
-    ----------
-    points : (n, 3) float64
-    faces : (f, 3) int64 or None
-    curvature : str or (n,) float
-        An estimator name of ``kind`` or the values themselves.
-    kind : {"gaussian", "mean"}
-    method : str
-        Saliency method name, for the error message.
-
-    Returns
-    -------
-    values : (n,) float64
-    curvature_method : str
-        The estimator name, or ``"given"``.
-
-    Raises
-    ------
-    ValueError
-        An estimator name not of ``kind``, or values of the wrong shape or not finite.
-    TypeError
-        Values that are not numbers.
-    """
-    from cchsal import curvature as curvature_module
-
-    one_of(kind, "kind", ("gaussian", "mean"))
-    if isinstance(curvature, str):
-        names = GAUSSIAN_ESTIMATORS if kind == "gaussian" else MEAN_ESTIMATORS
-        if curvature not in names:
-            raise ValueError(
-                f"{method} uses {kind} curvature: curvature must be one of {', '.join(map(repr, names))} "
-                f"or an (n,) array; got {curvature!r}"
-            )
-        estimate = curvature_module.gaussian_curvature if kind == "gaussian" else curvature_module.mean_curvature
-        return estimate(points, faces, method=curvature), curvature
-    return as_values(curvature, len(points), "curvature"), "given"
-
-
 # --------------------------------------------------------------------------- the methods
 
 
-def _check_cch_options(radius, radius_fraction, bins, quantization, spread=None):
-    """The CCH methods' scalar options, checked before any curvature is computed."""
-    from cchsal.cch import QUANTIZATIONS, check_bins
-
-    if radius is not None and radius_fraction is not None:
-        raise ValueError("give radius or radius_fraction, not both")
-    if radius is not None:
-        check_radius(radius)
-    positive(radius_fraction, "radius_fraction", allow_none=True)
-    if bins is not None:
-        check_bins(bins)
-    one_of(quantization, "quantization", QUANTIZATIONS)
-    if spread is not None and (isinstance(spread, bool) or not isinstance(spread, numbers.Real)
-                               or not np.isfinite(spread) or spread < 0):  # fmt: skip
-        raise ValueError(f"spread must be a finite number >= 0; got {spread!r}")
-
-
-def cch_radius(points, *, radius=None, radius_fraction=None) -> float:
-    """The CCH ball radius the ``"cch"`` and ``"cch-paper"`` methods use for ``points``.
-
-    Parameters
-    ----------
-    points : (n, 3) float
-    radius : float, optional
-        In model units; returned as it is.
-    radius_fraction : float, optional
-        Fraction of the bounding-box diagonal; default
-        :data:`cchsal.defaults.RADIUS_FRACTION` (0.04, the paper's).
-
-    Returns
-    -------
-    float
-
-    Raises
-    ------
-    ValueError, TypeError
-        Both given; a value that is not a finite number > 0; all points equal without
-        ``radius`` (the relative radius would be 0).
-    """
-    _check_cch_options(radius, radius_fraction, None, DEFAULT_QUANTIZATION)
-    return float(_radius(as_points(points), radius, radius_fraction))
-
-
-def _radius(points, radius, radius_fraction):
-    if radius is not None:
-        return radius
-    fraction = RADIUS_FRACTION if radius_fraction is None else radius_fraction
-    radius = fraction * bbox_diagonal(points)
-    if radius == 0.0:
-        raise ValueError(
-            "all points are equal, so a radius relative to the bounding-box diagonal is 0; give radius explicitly"
-        )
-    if not radius <= MAX_COORDINATE:
-        raise ValueError(
-            f"radius_fraction {fraction:g} x the bounding-box diagonal is {radius:g}, beyond {MAX_COORDINATE:g} "
-            "(its square overflows float64); a fraction of 1 already puts every point in every ball"
-        )
-    return radius
-
-
-def _check_balls(points, radius, radius_fraction, spread=None) -> None:
-    """The pair budget of the CCH balls (and the spread's), before the curvature is computed."""
-    from cchsal.smooth import SMOOTH_CUTOFF
-
-    points = as_points(points)
+def _cch_inputs(points, faces, curvature, settings, options: dict):
+    """The CCH methods' settings, resolved (options and pair budget checked) before the curvature is
+    computed, then the curvature; with the seconds of the curvature."""
     try:
-        r = _radius(points, radius, radius_fraction)
-    except ValueError:
-        return  # all points equal: the steps after name the problem in their own words
-    if radius is not None:
-        check_pairs(points, r, "radius")
-    else:
-        fraction = RADIUS_FRACTION if radius_fraction is None else radius_fraction
-        check_pairs(points, r, "radius_fraction", label=f"radius_fraction {fraction:g} (r = {r:.4g})")
-    if spread is not None and SMOOTH_CUTOFF * spread > 1.0:
-        ball = SMOOTH_CUTOFF * spread * r
-        check_pairs(points, ball, "spread", label=f"spread {spread:g} (its ball: {SMOOTH_CUTOFF:g} x spread x r = {ball:.4g})")
+        settings = settings_or_options(settings, as_points(points), **options)
+    except EqualPointsError:
+        # a cloud too small for its estimator (a single point) is named by the estimator first
+        curvature_values(points, faces, curvature, kind="gaussian", method="CCH saliency")
+        raise
+    t0 = time.perf_counter()
+    values, curvature_method = curvature_values(points, faces, curvature, kind="gaussian", method="CCH saliency")
+    return settings, values, curvature_method, time.perf_counter() - t0
 
 
 def cch(
@@ -282,6 +184,7 @@ def cch(
     quantization: str = DEFAULT_QUANTIZATION,
     clip_percentiles=CLIP_PERCENTILES,
     spread: float = SPREAD_FRACTION,
+    settings: CCHSettings | None = None,
 ) -> SaliencyResult:
     """Regional CCH saliency of Gaussian curvature, cchsal's default: ``"cch"``.
 
@@ -299,6 +202,8 @@ def cch(
     spread : float
         Gaussian spread as a fraction of the radius; default 0.5
         (:data:`cchsal.defaults.SPREAD_FRACTION`); 0 turns it off.
+    settings : CCHSettings, optional
+        All of the above at once (:func:`cchsal.settings.resolve_cch_settings`).
 
     Returns
     -------
@@ -311,24 +216,14 @@ def cch(
         Both ``radius`` and ``radius_fraction``; a default radius of 0 (all points equal);
         ``spread < 0``; anything :func:`cchsal.cch.cch_histogram` refuses.
     """
-    from cchsal.cch import bins_for
-    from cchsal.regional import regional_cch_saliency
-
-    _check_cch_options(radius, radius_fraction, bins, quantization, spread)
-    _check_balls(points, radius, radius_fraction, spread)
-    timings = {}
+    options = dict(radius=radius, radius_fraction=radius_fraction, bins=bins, quantization=quantization,
+                   clip_percentiles=clip_percentiles, spread=spread)  # fmt: skip
+    settings, values, curvature_method, seconds = _cch_inputs(points, faces, curvature, settings, options)
+    timings = {"curvature": seconds}
     t0 = time.perf_counter()
-    values, curvature_method = curvature_values(points, faces, curvature, kind="gaussian", method="CCH saliency")
-    timings["curvature"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    radius = _radius(points, radius, radius_fraction)
-    bins = bins_for(len(points)) if bins is None else bins
-    s = regional_cch_saliency(
-        points, values, radius=radius, bins=bins, quantization=quantization, clip_percentiles=clip_percentiles,
-        spread=spread,
-    )
+    s = regional_cch_saliency(points, values, settings=settings)
     timings["saliency"] = time.perf_counter() - t0
-    parameters = {"radius": float(radius), "bins": int(bins), "quantization": quantization, "spread": float(spread)}
+    parameters = settings.parameters()
     return SaliencyResult(s, values, "cch", curvature_method, parameters, timings)
 
 
@@ -342,6 +237,7 @@ def cch_paper(
     bins: int | None = None,
     quantization: str = DEFAULT_QUANTIZATION,
     clip_percentiles=CLIP_PERCENTILES,
+    settings: CCHSettings | None = None,
 ) -> SaliencyResult:
     """CCH saliency exactly as the paper (SPEC §1, eqs. 1–5) of Gaussian curvature: ``"cch-paper"``.
 
@@ -362,6 +258,9 @@ def cch_paper(
         Bins k; default :func:`cchsal.cch.bins_for` ``(n)``.
     quantization : {"uniform", "clipped"}
     clip_percentiles : (2,) float
+    settings : CCHSettings, optional
+        All of the above at once (:func:`cchsal.settings.resolve_cch_settings`, with
+        ``spread=None``).
 
     Returns
     -------
@@ -374,29 +273,19 @@ def cch_paper(
         Both ``radius`` and ``radius_fraction``; a default radius of 0 (all points equal);
         anything :func:`cchsal.cch.cch_saliency` refuses.
     """
-    from cchsal.cch import bins_for, cch_saliency
-
-    _check_cch_options(radius, radius_fraction, bins, quantization)
-    _check_balls(points, radius, radius_fraction)
-    timings = {}
+    options = dict(radius=radius, radius_fraction=radius_fraction, bins=bins, quantization=quantization,
+                   clip_percentiles=clip_percentiles, spread=None)  # fmt: skip
+    settings, values, curvature_method, seconds = _cch_inputs(points, faces, curvature, settings, options)
+    timings = {"curvature": seconds}
     t0 = time.perf_counter()
-    values, curvature_method = curvature_values(points, faces, curvature, kind="gaussian", method="CCH saliency")
-    timings["curvature"] = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    radius = _radius(points, radius, radius_fraction)
-    bins = bins_for(len(points)) if bins is None else bins
-    s = cch_saliency(
-        points, values, radius=radius, bins=bins, quantization=quantization, clip_percentiles=clip_percentiles
-    )
+    s = cch_saliency(points, values, settings=settings)
     timings["saliency"] = time.perf_counter() - t0
-    parameters = {"radius": float(radius), "bins": int(bins), "quantization": quantization}
+    parameters = settings.parameters()
     return SaliencyResult(s, values, "cch-paper", curvature_method, parameters, timings)
 
 
 def _check_lee_balls(points, eps, scales) -> None:
     """Lee's largest ball against the pair budget, before the curvature is computed."""
-    from cchsal.lee import lee_default_eps
-
     points = as_points(points)
     try:
         largest = max(float(s) for s in scales)
@@ -431,8 +320,6 @@ def lee(points, faces=None, *, curvature="auto", eps: float | None = None, scale
         A Gaussian-only estimator (``"angle_defect"``); anything
         :func:`cchsal.lee.lee_saliency` refuses.
     """
-    from cchsal.lee import lee_default_eps, lee_saliency
-
     positive(eps, "eps", allow_none=True)  # before the curvature is computed
     _check_lee_balls(points, eps, scales)
     timings = {}
@@ -489,9 +376,6 @@ def surface_variation(points, faces=None, *, scales=None, combine="mean", thresh
     ValueError
         As :func:`cchsal.baselines.surface_variation_saliency`.
     """
-    from cchsal.baselines import surface_variation_saliency
-    from cchsal.baselines.surface_variation import default_scales
-
     s, seconds = _timed(surface_variation_saliency, points, faces, scales=scales, combine=combine, threshold=threshold)
     resolved = tuple(sorted(set(scales))) if scales is not None else default_scales(len(points))
     parameters = {"scales": resolved, "combine": combine, "threshold": threshold}
@@ -506,9 +390,6 @@ def spectral(points, faces=None, *, target_vertices=None, eigenvalues=None, smoo
     ValueError
         No faces; as :func:`cchsal.baselines.spectral_saliency`.
     """
-    from cchsal.baselines import spectral_saliency
-    from cchsal.baselines.spectral import DEFAULT_EIGENVALUES, DEFAULT_TARGET_VERTICES
-
     target_vertices = DEFAULT_TARGET_VERTICES if target_vertices is None else target_vertices
     eigenvalues = DEFAULT_EIGENVALUES if eigenvalues is None else eigenvalues
     s, seconds = _timed(
@@ -526,9 +407,6 @@ def cluster(points, faces=None, *, clusters=None, neighbors=None, rng=0) -> Sali
     ValueError
         As :func:`cchsal.baselines.cluster_saliency`.
     """
-    from cchsal.baselines import cluster_saliency
-    from cchsal.baselines.cluster import DEFAULT_NEIGHBORS, default_clusters
-
     clusters = default_clusters(len(points)) if clusters is None else clusters
     neighbors = DEFAULT_NEIGHBORS if neighbors is None else neighbors
     s, seconds = _timed(cluster_saliency, points, faces, clusters=clusters, neighbors=neighbors, rng=rng)

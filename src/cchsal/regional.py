@@ -45,10 +45,12 @@ import numpy as np
 from numba import njit
 
 from cchsal._threads import run_tasks, task_bounds
-from cchsal._validate import as_points, as_values, one_of
+from cchsal._validate import as_points, as_values
+from cchsal.cch import quantize, self_histogram
 from cchsal.defaults import CLIP_PERCENTILES, SPREAD_FRACTION
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_pairs, check_radius, forward_candidate_ranges
-from cchsal.smooth import SMOOTH_CUTOFF, center_positions, count_bound_of, fixed_point_bits, gaussian_smooth
+from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_radius, forward_candidate_ranges
+from cchsal.settings import CCHSettings, settings_or_options
+from cchsal.smooth import center_positions, count_bound_of, fixed_point_bits, gaussian_smooth
 
 __all__ = ["cooccurrence_sum", "pair_information", "regional_cch_saliency"]
 
@@ -344,6 +346,7 @@ def regional_cch_saliency(
     quantization: str = "uniform",
     clip_percentiles=CLIP_PERCENTILES,
     spread: float = SPREAD_FRACTION,
+    settings: CCHSettings | None = None,
 ):
     """Regional CCH saliency: the mean self-information of a point's bin pairs, spread over its ball.
 
@@ -364,6 +367,9 @@ def regional_cch_saliency(
         Gaussian spread ``sigma = spread x radius`` (>= 0; the filter's ball is
         ``2 sigma``). Default :data:`cchsal.defaults.SPREAD_FRACTION` (0.5: the filter's
         ball is the CCH ball). 0 skips the spread step.
+    settings : CCHSettings, optional
+        All of the above at once, from :func:`cchsal.settings.resolve_cch_settings` (then
+        leave them out).
 
     Returns
     -------
@@ -396,36 +402,20 @@ def regional_cch_saliency(
     >>> bool(on_bump[top].mean() > 0.9), bool(s.min() > 0)
     (True, True)
     """
-    from cchsal.cch import QUANTIZATIONS, bins_for, check_bins, default_radius, quantize, self_histogram
-
     points = as_points(points)
-    n = points.shape[0]
-    curvature = as_values(curvature, n, "curvature")
-    one_of(quantization, "quantization", QUANTIZATIONS)
-    if isinstance(spread, bool) or not np.isfinite(float(spread)) or float(spread) < 0:
-        raise ValueError(f"spread must be a finite number >= 0; got {spread!r}")
-    spread = float(spread)
-    if radius is None:
-        radius = default_radius(points)
-        if radius == 0.0:
-            raise ValueError(
-                "all points are equal, so the default radius (4 % of the bounding-box diagonal) is 0; "
-                "give radius explicitly"
-            )
-    radius = check_radius(radius)
-    check_pairs(points, radius)  # before any pass: the three walks each visit every pair
-    if SMOOTH_CUTOFF * spread > 1.0:
-        ball = SMOOTH_CUTOFF * spread * radius
-        check_pairs(points, ball, "spread", label=f"spread {spread:g} (its ball: {SMOOTH_CUTOFF:g} x spread x r = {ball:.4g})")
-    bins = bins_for(n) if bins is None else check_bins(bins)
-    point_bins = quantize(curvature, bins, quantization=quantization, clip_percentiles=clip_percentiles)
+    curvature = as_values(curvature, points.shape[0], "curvature")
+    settings = settings_or_options(settings, points, radius=radius, bins=bins, quantization=quantization,
+                                   clip_percentiles=clip_percentiles, spread=spread)  # fmt: skip
+    if settings.spread is None:
+        raise ValueError("settings.spread is None (the paper's CCH settings); the regional CCH needs a spread >= 0")
+    radius, bins = settings.radius, settings.bins
+    point_bins = quantize(curvature, bins, quantization=settings.quantization, clip_percentiles=settings.clip_percentiles)
     # one row grid for the three walks (the histogram of eq. 1, the ball means, the
     # spread) when the spread's ball fits in the CCH ball, as with the default spread
     grid = build_grid(points, radius)
     histogram = self_histogram(grid, point_bins, bins)
     information = cooccurrence_sum(points, point_bins, pair_information(histogram), radius, mean=True, grid=grid)
-    if spread == 0.0:
+    if settings.spread == 0.0:
         return information
-    sigma = spread * radius
-    spread_grid = grid if SMOOTH_CUTOFF * sigma <= radius else None
-    return gaussian_smooth(points, information, sigma, grid=spread_grid)
+    spread_grid = grid if settings.spread_radius <= radius else None
+    return gaussian_smooth(points, information, settings.sigma, grid=spread_grid)

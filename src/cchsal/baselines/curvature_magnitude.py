@@ -20,6 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from cchsal._validate import as_faces, as_points
+from cchsal.curvature import curvature_values
 
 __all__ = ["abs_gaussian_curvature_saliency", "abs_mean_curvature_saliency"]
 
@@ -35,8 +36,6 @@ def _inputs(points, faces):
 
 def _magnitude(points, faces, curvature, kind, method):
     """|curvature| with the estimator name (or the values) resolved as every method does."""
-    from cchsal.methods import curvature_values  # the table imports this module
-
     points, faces = _inputs(points, faces)
     values, _ = curvature_values(points, faces, curvature, kind=kind, method=method)
     return np.abs(values)

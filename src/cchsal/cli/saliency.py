@@ -10,7 +10,11 @@ import numpy as np
 
 from cchsal.cli.common import EXIT_OK, OPTION_OF, about, add_saliency_options, auto_or_int, check_output, command
 from cchsal.cli.common import compute, method_options, percent_or_fraction, read_surface, summary, write_result
+from cchsal._validate import bbox_diagonal
 from cchsal.errors import InputError
+from cchsal.io import mesh_problems
+from cchsal.neighbors import neighbor_counts
+from cchsal.settings import resolve_cch_settings
 
 # --------------------------------------------------------------------------- saliency
 
@@ -125,22 +129,10 @@ def add_info(sub) -> None:
 
 
 def run_info(args, ui) -> int:
-    from cchsal._validate import bbox_diagonal
-    from cchsal.cch import bins_for
-    from cchsal.defaults import RADIUS_FRACTION
-    from cchsal.io import mesh_problems
-    from cchsal.methods import cch_radius
-    from cchsal.neighbors import check_pairs, neighbor_counts
-
     surface = read_surface(args.input, ui)
     points = surface.points
     with about(args.input, OPTION_OF):
-        radius = cch_radius(points, radius=args.radius, radius_fraction=args.radius_frac)
-        if args.radius is not None:
-            check_pairs(points, radius, "radius")
-        else:
-            fraction = RADIUS_FRACTION if args.radius_frac is None else args.radius_frac
-            check_pairs(points, radius, "radius_fraction", label=f"radius_fraction {fraction:g} (r = {radius:.4g})")
+        settings = resolve_cch_settings(points, radius=args.radius, radius_fraction=args.radius_frac, spread=None)
     lo, hi = points.min(axis=0), points.max(axis=0)
     print(f"file        {surface.path}")
     print(f"points      {len(points):,}")
@@ -155,11 +147,11 @@ def run_info(args, ui) -> int:
     print(f"bbox min    {lo[0]:.6g} {lo[1]:.6g} {lo[2]:.6g}")
     print(f"bbox max    {hi[0]:.6g} {hi[1]:.6g} {hi[2]:.6g}")
     print(f"diameter    {bbox_diagonal(points):.6g} (bounding-box diagonal)")
-    print(f"bins k      {bins_for(len(points))}")
+    print(f"bins k      {settings.bins}")
     with ui.step("counting neighbors"):
-        counts = neighbor_counts(points, radius)
+        counts = neighbor_counts(points, settings.radius)
     q = np.percentile(counts, [0, 50, 100])
-    print(f"radius      {radius:.6g}")
+    print(f"radius      {settings.radius:.6g}")
     print(
         f"neighbors  min {q[0]:.0f}  median {q[1]:.0f}  mean {counts.mean():.1f}  max {q[2]:.0f}  "
         f"(ordered pairs {counts.sum():,}, self included)"

@@ -27,6 +27,7 @@ Data flow (the driver streams, the tasks hold one tile):
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import numbers
 import os
@@ -37,13 +38,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from cchsal._validate import one_of, percentile_pair, positive, positive_int
-from cchsal.cch import QUANTIZATIONS, bins_for, check_bins, histogram_totals, saliency_from_sums
+from cchsal._validate import one_of, positive_int
+from cchsal.cch import histogram_totals, saliency_from_sums
 from cchsal.curvature import MIN_BALL_POINTS, MIN_FIT_POINTS, spacing_sampling
-from cchsal.defaults import CLIP_PERCENTILES, RADIUS_FRACTION, SPREAD_FRACTION
-from cchsal.neighbors import check_pairs
+from cchsal.defaults import CLIP_PERCENTILES, SPREAD_FRACTION
 from cchsal.regional import pair_information
-from cchsal.smooth import SMOOTH_CUTOFF
+from cchsal.settings import CCHSettings, check_cch_options, resolve_cch_settings, settings_or_options
 from cchsal.errors import InputError
 from cchsal.tiling.executors import DaskExecutor, StartingExecutor
 from cchsal.tiling.layout import MARGIN, SPLITS, pair_weights, plan_layout
@@ -51,6 +51,7 @@ from cchsal.tiling.selection import ValueReader, chunk_ranges, percentiles_by_se
 from cchsal.tiling.sources import CHUNK_POINTS, CurvatureValues, open_source
 from cchsal.tiling.cross import kept_counts
 from cchsal.tiling.tasks import (
+    TileCurvature,
     TileTask,
     histogram_task,
     information_task,
@@ -135,18 +136,11 @@ MIN_TILE_POINTS = 500
 MAX_TILES = 10_000
 
 
-def _check_options(curvature, radius, bins, quantization, clip_percentiles, tiles, split, chunk_size, method, spread):
+def _check_options(curvature, cch_options, tiles, split, chunk_size, method):
+    """Every option alone, before the source is opened."""
     one_of(method, "method", TILED_METHODS)
-    if isinstance(spread, bool) or not isinstance(spread, numbers.Real) or not math.isfinite(spread) or spread < 0:
-        raise ValueError(f"spread must be a finite number >= 0; got {spread!r}")
-    one_of(quantization, "quantization", QUANTIZATIONS)
+    check_cch_options(**cch_options)
     one_of(split, "split", SPLITS)
-    if quantization == "clipped":
-        percentile_pair(clip_percentiles)
-    if radius is not None:
-        positive(radius, "radius")
-    if bins is not None:
-        check_bins(bins)
     if not (isinstance(tiles, str) and tiles == "auto"):
         if isinstance(tiles, str) or not isinstance(tiles, numbers.Integral):
             raise TypeError(f"tiles must be 'auto' or a positive integer; got {tiles!r}")
@@ -158,6 +152,15 @@ def _check_options(curvature, radius, bins, quantization, clip_percentiles, tile
         raise ValueError(f"curvature must be 'auto', an (n,) array or a path to a .npy file; got {curvature!r}")
 
 
+def _method_settings(settings: CCHSettings, method: str) -> CCHSettings:
+    """``settings`` as ``method`` reads them: the paper's CCH has no spread step."""
+    if method == "cch-paper":
+        return dataclasses.replace(settings, spread=None)
+    if settings.spread is None:
+        raise ValueError("settings.spread is None (the paper's CCH settings); method 'cch' needs a spread >= 0")
+    return settings
+
+
 @dataclass
 class _Scan:
     lo: np.ndarray
@@ -166,6 +169,11 @@ class _Scan:
     sample: np.ndarray
     spacing_sample: np.ndarray | None
     curvature_range: tuple
+
+    @property
+    def diagonal(self) -> float:
+        """The bounding-box diagonal of the whole cloud."""
+        return float(np.linalg.norm(self.hi - self.lo))
 
 
 def _scan(source, given, chunk_size, curvature_out, spacing_stride=None) -> _Scan:
@@ -225,6 +233,7 @@ def tiled_cch(
     out=None,
     progress: bool = False,
     sink=None,
+    settings: CCHSettings | None = None,
 ) -> TiledResult:
     """CCH saliency computed tile by tile, out of core, optionally on a Dask cluster.
 
@@ -293,6 +302,10 @@ def tiled_cch(
         ``sink(source, saliency, chunk_size, lo, hi)`` receives S (a memory map in input
         order) with the :class:`PointSource` and its bounding box, to stream it into a
         file; the result's ``saliency`` is then None (:func:`saliency_file` uses it).
+    settings : CCHSettings, optional
+        ``radius`` ... ``spread`` at once (:func:`cchsal.settings.resolve_cch_settings`;
+        then leave them out). Default: resolved from them on the scan's sample of the
+        cloud, with the whole cloud's size and bounding box.
 
     Returns
     -------
@@ -329,13 +342,11 @@ def tiled_cch(
     >>> bool(np.array_equal(paper.saliency, cch_saliency(points, curvature, radius=0.1)))
     True
     """
-    _check_options(curvature, radius, bins, quantization, clip_percentiles, tiles, split, chunk_size, method, spread)
-    if radius_fraction is not None:
-        if radius is not None:
-            raise ValueError("give radius or radius_fraction, not both")
-        radius_fraction = positive(radius_fraction, "radius_fraction")
-    spread = float(spread) if method == "cch" else 0.0
-    given_radius = radius is not None
+    cch_options = dict(radius=radius, radius_fraction=radius_fraction, bins=bins, quantization=quantization,
+                       clip_percentiles=clip_percentiles, spread=spread if method == "cch" else None)  # fmt: skip
+    _check_options(curvature, cch_options, tiles, split, chunk_size, method)
+    if settings is not None:
+        settings = _method_settings(settings_or_options(settings, None, **cch_options), method)
     timings = {}
     started = time.perf_counter()
     src = open_source(source)
@@ -347,137 +358,50 @@ def tiled_cch(
         )
     auto = isinstance(curvature, str) and curvature == "auto"
     given = None if auto else CurvatureValues(curvature, n)
-    if auto:
-        if n < MIN_FIT_POINTS:
-            raise ValueError(f"the quadric fit needs at least {MIN_FIT_POINTS} points; got {n}")
+    if auto and n < MIN_FIT_POINTS:
+        raise ValueError(f"the quadric fit needs at least {MIN_FIT_POINTS} points; got {n}")
     if out is not None:
         if not isinstance(out, np.ndarray) or out.shape != (n,) or out.dtype != np.float64:
             raise ValueError(f"out must be a float64 array of shape ({n},); got {getattr(out, 'shape', type(out).__name__)}")
-
-    if work_dir is not None and not os.path.isdir(work_dir):
-        raise InputError(f"{os.fspath(work_dir)}: the work directory does not exist")
-    try:
-        work = tempfile.mkdtemp(prefix="cchsal-tiles-", dir=None if work_dir is None else os.fspath(work_dir))
-    except OSError as exc:
-        raise InputError(f"{work_dir or tempfile.gettempdir()}: cannot create the tile folder ({exc.strerror})") from exc
-    executor = starting = None
+    work = _work_folder(work_dir)
+    starting = None
     try:
         # a local Dask cluster ("processes") starts in the background while the driver scans and tiles
         starting = StartingExecutor(scheduler, n_workers, progress)
-        curvature_path = os.path.join(work, "curvature.npy")
-        information_path = os.path.join(work, "information.npy")
-        curvature_all = np.lib.format.open_memmap(curvature_path, mode="w+", dtype=np.float64, shape=(n,))
-        spacing_stride = None
-        if auto:
-            spacing_stride, _ = spacing_sampling(n)  # auto_radius's sample
-        scan = _scan(src, given, chunk_size, curvature_all, spacing_stride)
-        lo, hi, centroid = scan.lo, scan.hi, scan.centroid
-        g_lo, g_hi = scan.curvature_range
-        diagonal = float(np.linalg.norm(hi - lo))
-        if radius is None:
-            radius = (RADIUS_FRACTION if radius_fraction is None else radius_fraction) * diagonal
-            if radius == 0.0:
-                raise ValueError(
-                    "all points are equal, so the default radius (4 % of the bounding-box diagonal) is 0; "
-                    "give radius explicitly"
-                )
-        radius = float(radius)
-        # the pair budget from the scan's sample, before any tile is written
-        if given_radius:
-            check_pairs(scan.sample, radius, "radius", n_total=n)
-        else:
-            fraction = RADIUS_FRACTION if radius_fraction is None else radius_fraction
-            check_pairs(scan.sample, radius, "radius_fraction", n_total=n,
-                        label=f"radius_fraction {fraction:g} (r = {radius:.4g})")  # fmt: skip
-        if method == "cch" and SMOOTH_CUTOFF * spread > 1.0:
-            ball = SMOOTH_CUTOFF * spread * radius
-            check_pairs(scan.sample, ball, "spread", n_total=n,
-                        label=f"spread {spread:g} (its ball: {SMOOTH_CUTOFF:g} x spread x r = {ball:.4g})")  # fmt: skip
-        bins = bins_for(n) if bins is None else int(bins)
-        sigma = spread * radius
-        grid_radius = max(radius, SMOOTH_CUTOFF * sigma)  # the untiled regional CCH's grid
-        halo_width = grid_radius
-        if auto:
-            mode, size = default_neighborhood(src, n, scan.spacing_sample, chunk_size)
-            if mode == "radius":
-                halo_width = max(halo_width, size)
-                refit_neighbors = min(MIN_BALL_POINTS, n)
-            else:
-                refit_neighbors = size
+        run = _Run(work=work, n=n, curvature_path=os.path.join(work, "curvature.npy"),
+                   information_path=os.path.join(work, "information.npy"))  # fmt: skip
+        curvature_all = np.lib.format.open_memmap(run.curvature_path, mode="w+", dtype=np.float64, shape=(n,))
+        scan = _scan(src, given, chunk_size, curvature_all, spacing_sampling(n)[0] if auto else None)
+        if settings is None:
+            # the pair budget from the scan's sample, before any tile is written
+            settings = resolve_cch_settings(scan.sample, **cch_options, n_points=n, diagonal=scan.diagonal)
+        run.settings = settings
+        plan = _plan_curvature(src, n, scan, chunk_size, settings.grid_radius) if auto else None
+        run.halo_width = settings.grid_radius if plan is None else max(settings.grid_radius, plan.halo_width)
         timings["scan"] = time.perf_counter() - started
 
         t0 = time.perf_counter()
-        scale = float(np.max(np.abs(np.concatenate([lo, hi]))))
-        halo = halo_width * (1.0 + MARGIN) + 8.0 * np.spacing(max(scale, 1.0))
-        sample, weights = scan.sample, None
-        if split == "balanced":  # equal pair counts (what a tile's tasks cost), from a sample
-            sample, weights = pair_weights(scan.sample, radius)
-        layout = plan_layout(tiles, n, starting.n_workers, lo, hi, sample, halo, split, weights)
-        tile_points = write_tiles(src, layout, work, chunk_size)
+        _tile(run, src, scan, split, tiles, starting.n_workers, chunk_size)
         timings["tile"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        executor = starting.get()
+        executor = run.executor = starting.get()
         if isinstance(executor, DaskExecutor) and executor.startup:
             timings["cluster_start"] = executor.startup  # overlapped with scan and tile
             timings["cluster_wait"] = time.perf_counter() - t0
 
-        def task(tile, **extra):
-            return TileTask(
-                tile=tile, work=work, rectangle=layout.rectangle(tile), axes=layout.axes,
-                n_core=int(tile_points[tile, 0]), n_halo=int(tile_points[tile, 1]), radius=radius,
-                bins=bins, bounds=(0.0, 0.0), curvature_path=curvature_path, threads=executor.threads,
-                halo_width=halo_width, grid_radius=grid_radius, sigma=sigma, values_path=information_path,
-                count_bound=max(1, n), **extra,
-            )
-
-        busy = [t for t in range(layout.n_tiles) if tile_points[t, 0] > 0]
         refits = global_refits = 0
-        if auto:
+        curvature_range = scan.curvature_range
+        if plan is not None:
             t0 = time.perf_counter()
-            band = band_guess(scan.sample, n, int(size)) if mode == "knn" else 0.0
-            # far beyond every ball in x, at the cloud's minimum y and z (see curvature_task)
-            anchor = (float(hi[0] + 4.0 * (diagonal + halo_width) + 1.0), float(lo[1]), float(lo[2]))
-            tasks = [
-                task(
-                    t, curvature_mode=mode, curvature_size=size, refit_neighbors=refit_neighbors,
-                    band=float(min(band, halo_width)), centroid=tuple(map(float, centroid)), anchor=anchor,
-                )
-                for t in busy
-            ]
-            reports = executor.map(curvature_task, tasks)
-            g_lo, g_hi = np.inf, -np.inf
-            for t, report in zip(busy, reports):
-                paths = tile_paths(work, t)
-                values = read_raw(paths["curvature"], np.float64)
-                curvature_all[read_raw(paths["core_idx"], np.int64)] = values
-                refits += report["refits"]
-            uncertain_index = np.concatenate([r["uncertain_index"] for r in reports])
-            uncertain_points = np.concatenate([r["uncertain_points"] for r in reports])
-            global_refits = len(uncertain_index)
-            if global_refits:
-                neighborhoods = streaming_neighborhoods(src, uncertain_points, refit_neighbors, chunk_size)
-                for row, i in enumerate(uncertain_index):
-                    curvature_all[i] = fit_at(neighborhoods[row], centroid, refit_neighbors)
-            for start in range(0, n, chunk_size):
-                block = curvature_all[start : start + chunk_size]
-                g_lo, g_hi = min(g_lo, float(block.min())), max(g_hi, float(block.max()))
+            refits, global_refits, curvature_range = _curvature_pass(run, src, scan, plan, curvature_all, chunk_size)
             timings["curvature"] = time.perf_counter() - t0
         curvature_all.flush()
 
         t0 = time.perf_counter()
-        if quantization == "uniform":
-            bounds = (g_lo, g_hi)
-        else:
-            p_lo, p_hi = percentile_pair(clip_percentiles)
-            bounds = tuple(percentiles_by_selection(
-                ValueReader(path=curvature_path), n, np.array([p_lo, p_hi]), g_lo, g_hi, chunk_ranges(n, chunk_size),
-                executor.map,
-            ))
+        bounds = _quantization_bounds(run, curvature_range, chunk_size)
         timings["quantize"] = time.perf_counter() - t0
 
-        tasks = [
-            TileTask(**{**task(t).__dict__, "bounds": bounds}) for t in busy
-        ]
+        tasks = [run.task(t, bounds=bounds) for t in run.busy]
         t0 = time.perf_counter()
         histogram = executor.sum(histogram_task, tasks)
         timings["histogram"] = time.perf_counter() - t0
@@ -488,47 +412,170 @@ def tiled_cch(
         else:
             target = np.empty(n) if out is None else out
         if method == "cch-paper":
-            totals = histogram_totals(histogram)
-            executor.map(
-                saliency_task, tasks, histogram=executor.broadcast(histogram), totals=totals,
-                kept=executor.broadcast(kept_counts(histogram)),
-            )
-            timings["saliency"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            _assemble_sums(work, busy, n, totals, target, chunk_size)
+            _paper_saliency_pass(run, tasks, histogram, timings, target, chunk_size)
         else:
-            executor.map(information_task, tasks, table=executor.broadcast(pair_information(histogram)))
-            timings["information"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            name = "information"
-            if sigma > 0.0:
-                values = np.lib.format.open_memmap(information_path, mode="w+", dtype=np.float64, shape=(n,))
-                _gather(work, busy, "information", values)
-                values.flush()
-                # the fixed point of the untiled spread: max |value| over the whole cloud
-                bound = max(float(np.abs(values[s : s + chunk_size]).max()) for s in range(0, n, chunk_size))
-                del values
-                executor.map(spread_task, [TileTask(**{**t.__dict__, "value_bound": bound}) for t in tasks])
-                name = "saliency"
-            timings["saliency"] = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            _gather(work, busy, name, target)
+            _regional_saliency_pass(run, tasks, histogram, timings, target, chunk_size)
         if sink is not None:
-            sink(src, target, chunk_size, lo, hi)
+            sink(src, target, chunk_size, scan.lo, scan.hi)
             target = None
         timings["assemble"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - started
         kept_curvature = np.array(curvature_all) if (out is None and target is not None) else None
         return TiledResult(
-            saliency=target, curvature=kept_curvature, histogram=histogram, method=method, n_points=n, radius=radius, bins=bins,
-            bounds=(float(bounds[0]), float(bounds[1])), n_tiles=layout.n_tiles, tile_points=tile_points,
-            curvature_refits=refits, curvature_global_refits=global_refits, timings=timings,
-            n_workers=executor.n_workers,
-        )
+            saliency=target, curvature=kept_curvature, histogram=histogram, method=method, n_points=n,
+            radius=settings.radius, bins=settings.bins, bounds=(float(bounds[0]), float(bounds[1])),
+            n_tiles=run.layout.n_tiles, tile_points=run.tile_points, curvature_refits=refits,
+            curvature_global_refits=global_refits, timings=timings, n_workers=executor.n_workers,
+        )  # fmt: skip
     finally:
         if starting is not None:
             starting.close()
         shutil.rmtree(work, ignore_errors=True)
+
+
+# --------------------------------------------------------------------------- the steps of tiled_cch
+
+
+def _work_folder(work_dir) -> str:
+    """A fresh folder for the tile files, in ``work_dir`` or the system's temporary folder."""
+    if work_dir is not None and not os.path.isdir(work_dir):
+        raise InputError(f"{os.fspath(work_dir)}: the work directory does not exist")
+    try:
+        return tempfile.mkdtemp(prefix="cchsal-tiles-", dir=None if work_dir is None else os.fspath(work_dir))
+    except OSError as exc:
+        raise InputError(f"{work_dir or tempfile.gettempdir()}: cannot create the tile folder ({exc.strerror})") from exc
+
+
+@dataclass
+class _Run:
+    """What the steps of one :func:`tiled_cch` run share: the folder, the settings, the tiles, the executor."""
+
+    work: str
+    n: int
+    curvature_path: str
+    information_path: str
+    settings: CCHSettings | None = None
+    halo_width: float = 0.0
+    layout: object = None
+    tile_points: np.ndarray | None = None
+    busy: list = field(default_factory=list)
+    executor: object = None
+
+    def task(self, tile, **extra) -> TileTask:
+        """The :class:`TileTask` of ``tile`` (``extra``: ``bounds``, ``curvature``, ``value_bound``)."""
+        return TileTask(
+            tile=tile, work=self.work, rectangle=self.layout.rectangle(tile), axes=self.layout.axes,
+            n_core=int(self.tile_points[tile, 0]), n_halo=int(self.tile_points[tile, 1]), settings=self.settings,
+            curvature_path=self.curvature_path, threads=self.executor.threads, halo_width=self.halo_width,
+            values_path=self.information_path, count_bound=max(1, self.n), **extra,
+        )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class _CurvaturePlan:
+    """The untiled default neighborhood of the cloud, and the halo it needs."""
+
+    mode: str
+    size: float
+    refit_neighbors: int
+    halo_width: float
+
+
+def _plan_curvature(src, n, scan, chunk_size, halo_width) -> _CurvaturePlan:
+    """``curvature="auto"``: the default neighborhood of the whole cloud (a ball or the k nearest)."""
+    mode, size = default_neighborhood(src, n, scan.spacing_sample, chunk_size)
+    if mode == "radius":
+        return _CurvaturePlan(mode, size, min(MIN_BALL_POINTS, n), max(halo_width, size))
+    return _CurvaturePlan(mode, size, size, halo_width)
+
+
+def _tile(run, src, scan, split, tiles, n_workers, chunk_size) -> None:
+    """Pass 2: plan the tiles (core and halo) and write every point to the tiles it belongs to."""
+    scale = float(np.max(np.abs(np.concatenate([scan.lo, scan.hi]))))
+    halo = run.halo_width * (1.0 + MARGIN) + 8.0 * np.spacing(max(scale, 1.0))
+    sample, weights = scan.sample, None
+    if split == "balanced":  # equal pair counts (what a tile's tasks cost), from a sample
+        sample, weights = pair_weights(scan.sample, run.settings.radius)
+    run.layout = plan_layout(tiles, run.n, n_workers, scan.lo, scan.hi, sample, halo, split, weights)
+    run.tile_points = write_tiles(src, run.layout, run.work, chunk_size)
+    run.busy = [t for t in range(run.layout.n_tiles) if run.tile_points[t, 0] > 0]
+
+
+def _curvature_pass(run, src, scan, plan, curvature_all, chunk_size):
+    """``curvature="auto"`` tile by tile, then the refits no tile could certify; returns
+    (refits, global refits, the curvature's range)."""
+    n, halo_width = run.n, run.halo_width
+    band = band_guess(scan.sample, n, int(plan.size)) if plan.mode == "knn" else 0.0
+    # far beyond every ball in x, at the cloud's minimum y and z (see curvature_task)
+    anchor = (float(scan.hi[0] + 4.0 * (scan.diagonal + halo_width) + 1.0), float(scan.lo[1]), float(scan.lo[2]))
+    fit = TileCurvature(
+        mode=plan.mode, size=plan.size, refit_neighbors=plan.refit_neighbors, band=float(min(band, halo_width)),
+        centroid=tuple(map(float, scan.centroid)), anchor=anchor,
+    )  # fmt: skip
+    reports = run.executor.map(curvature_task, [run.task(t, curvature=fit) for t in run.busy])
+    refits = 0
+    for t, report in zip(run.busy, reports):
+        paths = tile_paths(run.work, t)
+        curvature_all[read_raw(paths["core_idx"], np.int64)] = read_raw(paths["curvature"], np.float64)
+        refits += report["refits"]
+    uncertain_index = np.concatenate([r["uncertain_index"] for r in reports])
+    uncertain_points = np.concatenate([r["uncertain_points"] for r in reports])
+    if len(uncertain_index):
+        neighborhoods = streaming_neighborhoods(src, uncertain_points, plan.refit_neighbors, chunk_size)
+        for row, i in enumerate(uncertain_index):
+            curvature_all[i] = fit_at(neighborhoods[row], scan.centroid, plan.refit_neighbors)
+    g_lo, g_hi = np.inf, -np.inf
+    for start in range(0, n, chunk_size):
+        block = curvature_all[start : start + chunk_size]
+        g_lo, g_hi = min(g_lo, float(block.min())), max(g_hi, float(block.max()))
+    return refits, len(uncertain_index), (g_lo, g_hi)
+
+
+def _quantization_bounds(run, curvature_range, chunk_size) -> tuple:
+    """The curvature range of the quantization: min and max, or the clip percentiles by selection."""
+    g_lo, g_hi = curvature_range
+    settings = run.settings
+    if settings.quantization == "uniform":
+        return (g_lo, g_hi)
+    p_lo, p_hi = settings.clip_percentiles
+    return tuple(percentiles_by_selection(
+        ValueReader(path=run.curvature_path), run.n, np.array([p_lo, p_hi]), g_lo, g_hi, chunk_ranges(run.n, chunk_size),
+        run.executor.map,
+    ))  # fmt: skip
+
+
+def _paper_saliency_pass(run, tasks, histogram, timings, target, chunk_size) -> None:
+    """Eq. 5: each tile's integer sums, then S per point, rounded once in the assembly."""
+    executor = run.executor
+    t0 = time.perf_counter()
+    totals = histogram_totals(histogram)
+    executor.map(
+        saliency_task, tasks, histogram=executor.broadcast(histogram), totals=totals,
+        kept=executor.broadcast(kept_counts(histogram)),
+    )  # fmt: skip
+    timings["saliency"] = time.perf_counter() - t0
+    _assemble_sums(run.work, run.busy, run.n, totals, target, chunk_size)
+
+
+def _regional_saliency_pass(run, tasks, histogram, timings, target, chunk_size) -> None:
+    """The regional CCH: the information pass, gathered into one per-point file, then the spread pass."""
+    executor, n = run.executor, run.n
+    t0 = time.perf_counter()
+    executor.map(information_task, tasks, table=executor.broadcast(pair_information(histogram)))
+    timings["information"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    name = "information"
+    if run.settings.sigma > 0.0:
+        values = np.lib.format.open_memmap(run.information_path, mode="w+", dtype=np.float64, shape=(n,))
+        _gather(run.work, run.busy, "information", values)
+        values.flush()
+        # the fixed point of the untiled spread: max |value| over the whole cloud
+        bound = max(float(np.abs(values[s : s + chunk_size]).max()) for s in range(0, n, chunk_size))
+        del values
+        executor.map(spread_task, [dataclasses.replace(t, value_bound=bound) for t in tasks])
+        name = "saliency"
+    timings["saliency"] = time.perf_counter() - t0
+    _gather(run.work, run.busy, name, target)
 
 
 def _gather(work, busy, name, target):

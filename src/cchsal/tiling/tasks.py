@@ -34,6 +34,7 @@ from cchsal.cch import (
     self_saliency_sums,
 )
 from cchsal.neighbors import build_grid
+from cchsal.settings import CCHSettings
 from cchsal.regional import cooccurrence_sum
 from cchsal.smooth import gaussian_smooth
 from cchsal.tiling.cross import cross_histogram, cross_saliency_sums, kept_counts
@@ -99,8 +100,40 @@ def read_raw(path, dtype, columns=None) -> np.ndarray:
 
 
 @dataclass(frozen=True)
+class TileCurvature:
+    """How a tile fits ``curvature="auto"`` (:func:`cchsal.tiling.tile_curvature.curvature_task`).
+
+    Attributes
+    ----------
+    mode : {"radius", "knn"}
+        The untiled default's neighborhood: a ball of radius ``size`` or the ``size`` nearest.
+    size : float
+    refit_neighbors : int
+        Nearest points of a refit (a ball too sparse for the fit, or a neighborhood not
+        certified inside the tile's band).
+    band : float
+        First band width of the ``"knn"`` mode.
+    centroid, anchor : (3,) float
+        The cloud's centroid (the normals' orientation) and the point far off in x that puts
+        a tile's row grid on the whole cloud's origin.
+    """
+
+    mode: str
+    size: float
+    refit_neighbors: int
+    band: float = 0.0
+    centroid: tuple = (0.0, 0.0, 0.0)
+    anchor: tuple = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class TileTask:
-    """Everything a task needs to process one tile (small, picklable)."""
+    """Everything a task needs to process one tile (small, picklable).
+
+    ``settings`` are the run's CCH settings (:class:`cchsal.settings.CCHSettings`: radius,
+    bins, quantization, spread), the same for every tile; ``curvature`` is set for the
+    ``curvature="auto"`` pass only; ``bounds`` once the curvature range is known.
+    """
 
     tile: int
     work: str
@@ -108,23 +141,25 @@ class TileTask:
     axes: tuple
     n_core: int
     n_halo: int
-    radius: float
-    bins: int
-    bounds: tuple
+    settings: CCHSettings
     curvature_path: str
     threads: object  # int, None, or dict worker address -> int
+    bounds: tuple = (0.0, 0.0)
     halo_width: float = 0.0
-    curvature_mode: str = ""
-    curvature_size: float = 0.0
-    refit_neighbors: int = 0
-    band: float = 0.0
-    centroid: tuple = (0.0, 0.0, 0.0)
-    anchor: tuple = (0.0, 0.0, 0.0)
-    grid_radius: float = 0.0
-    sigma: float = 0.0
+    curvature: TileCurvature | None = None
     values_path: str = ""
     count_bound: int = 1
     value_bound: float = 0.0
+
+    @property
+    def radius(self) -> float:
+        """The CCH ball radius r (``settings.radius``)."""
+        return self.settings.radius
+
+    @property
+    def bins(self) -> int:
+        """The number of bins k (``settings.bins``)."""
+        return self.settings.bins
 
     def load(self, *, with_halo=True):
         """The tile's core points and input indices, followed by its halo's unless not ``with_halo``."""
@@ -358,7 +393,7 @@ def information_task(task: TileTask, table) -> int:
     of every core point (core + halo neighbors), written to the tile's file."""
     set_threads(task.threads)
     points, index, n_core = _tile_points(task)
-    grid = build_grid(points, task.grid_radius)
+    grid = build_grid(points, task.settings.grid_radius)
     # the whole cloud's count bound: the same fixed point as untiled, hence the same bits
     values = cooccurrence_sum(
         points, task.point_bins(index), table, task.radius, mean=True, grid=grid, centers=_centers(n_core, len(points)),
@@ -369,14 +404,14 @@ def information_task(task: TileTask, table) -> int:
 
 
 def spread_task(task: TileTask) -> int:
-    """The regional CCH's spread on one tile: the Gaussian mean (sigma ``task.sigma``) of the
+    """The regional CCH's spread on one tile: the Gaussian mean (sigma ``task.settings.sigma``) of the
     per-point values of ``task.values_path`` around every core point, written as its saliency."""
     set_threads(task.threads)
     points, index, n_core = _tile_points(task)
-    grid = build_grid(points, task.grid_radius)
+    grid = build_grid(points, task.settings.grid_radius)
     values = task.point_values(task.values_path, index)
     saliency = gaussian_smooth(
-        points, values, task.sigma, grid=grid, centers=_centers(n_core, len(points)), value_bound=task.value_bound,
+        points, values, task.settings.sigma, grid=grid, centers=_centers(n_core, len(points)), value_bound=task.value_bound,
         count_bound=task.count_bound,
     )[:n_core]
     saliency.tofile(tile_paths(task.work, task.tile)["saliency"])

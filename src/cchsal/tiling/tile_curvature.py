@@ -71,19 +71,20 @@ def curvature_task(task: TileTask) -> dict:
     from scipy.spatial import cKDTree
 
     set_threads(task.threads)
+    plan = task.curvature
     points, index = task.load()
     n = task.n_core
     core = points[:n]
-    centroid = np.asarray(task.centroid)
+    centroid = np.asarray(plan.centroid)
     values = np.zeros(n)
-    if task.curvature_mode == "radius":
+    if plan.mode == "radius":
         # Ball fit: the band of width rho holds every ball. A ball with fewer than
         # MIN_BALL_POINTS points is refitted over its nearest points, as untiled.
-        rho = task.curvature_size
+        rho = plan.size
         rows = _band_rows(points, index, task, rho)
         refit = np.flatnonzero(neighbor_counts(core, rho, points[rows]) < MIN_BALL_POINTS)
         if refit.size < n and len(rows) + 1 >= MIN_FIT_POINTS:
-            anchor = np.asarray(task.anchor)[None, :]
+            anchor = np.asarray(plan.anchor)[None, :]
 
             def fit(band):
                 # The anchor (far off in x, at the cloud's minimum y and z) puts the tile's
@@ -98,8 +99,8 @@ def curvature_task(task: TileTask) -> dict:
     else:
         # k nearest: widen a band until (nearly) every core point has k points within the
         # band width, which the band reaches beyond the core; refit the others.
-        k = task.curvature_size
-        width = min(task.band, task.halo_width)
+        k = plan.size
+        width = min(plan.band, task.halo_width)
         while True:
             rows = _band_rows(points, index, task, width)
             if len(rows) >= k:
@@ -116,7 +117,7 @@ def curvature_task(task: TileTask) -> dict:
         # Their neighborhood is the ball out to the k-th nearest distance (ties included),
         # found in the tile file; right when it is closer than anything the halo could have
         # missed (the halo holds every point within halo_width of the core).
-        k = task.refit_neighbors
+        k = plan.refit_neighbors
         kk = min(k, len(points))
         tree = cKDTree(points)
         distance, _ = tree.query(core[refit], k=kk)
