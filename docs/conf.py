@@ -17,6 +17,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(HERE))  # gallery_setup
 
 # off-screen VTK through EGL and numba's OpenMP layer, as the Makefile sets them
 os.environ.setdefault("VTK_DEFAULT_OPENGL_WINDOW", "vtkEGLRenderWindow")
@@ -174,6 +175,9 @@ write_api_index()  # before autosummary reads the sources
 
 # --- gallery ---------------------------------------------------------------------------------
 sphinx_gallery_conf = {
+    # before each script: a warning is an error, as in the test suite (docs/gallery_setup.py)
+    "reset_modules": ("matplotlib", "gallery_setup.strict_warnings"),
+    "reset_modules_order": "both",
     "examples_dirs": str(ROOT / "examples"),
     "gallery_dirs": "auto_examples",
     "filename_pattern": r"/plot_",

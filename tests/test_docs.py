@@ -1,12 +1,13 @@
 """The documentation site: it builds without a warning, every public name has a page, the
-gallery scripts run, the README's Python block runs, and the user pages carry no
-measurement bookkeeping (commit hashes, load averages: those live in benchmarks/log/).
+gallery scripts run and draw, the built site opens in headless Chromium without a console
+error and shows a gallery picture, the README's Python block runs, and the user pages carry
+no measurement bookkeeping (commit hashes, load averages: those live in benchmarks/log/).
 
-The build is Sphinx's ``dummy`` builder with ``-W`` (every warning an error) and the
-gallery not executed (``plot_gallery=0``): it reads every page and every docstring, so a
-broken reference, a docstring that does not parse or a page outside the table of contents
-fails it, in a fraction of the time of ``make docs``. The gallery scripts run here instead,
-in this process, where the kernels are already compiled.
+The build is ``make docs`` into a temporary folder: Sphinx's HTML builder with ``-W``
+(every warning an error: a broken reference, a docstring that does not parse, a page
+outside the table of contents) and the gallery scripts executed, each under warnings as
+errors (docs/gallery_setup.py). It runs once per session (about a minute of CPU, most of
+it the gallery; the kernels come from numba's cache).
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ import os
 import pickle
 import pkgutil
 import re
-import runpy
+import shutil
+import tempfile
 import subprocess
 import sys
 import types
@@ -49,21 +51,25 @@ def public_modules() -> list[str]:
 
 
 @pytest.fixture(scope="module")
-def built(tmp_path_factory):
-    """The Python objects and modules the dummy build documented."""
+def site(tmp_path_factory):
+    """(html folder, documented Python objects, documented modules, pages) of one build."""
     out = tmp_path_factory.mktemp("docs")
     done = subprocess.run(
-        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "dummy", "-D", "plot_gallery=0",
-         "-d", str(out / "doctrees"), str(DOCS), str(out / "dummy")],
-        capture_output=True, text=True, timeout=900, cwd=ROOT,
-        env={**os.environ, "PYTHONWARNINGS": "ignore"},
+        [sys.executable, "-m", "sphinx", "-W", "--keep-going", "-q", "-b", "html",
+         "-d", str(out / "doctrees"), str(DOCS), str(out / "html")],
+        capture_output=True, text=True, timeout=1200, cwd=ROOT, env={**os.environ, "PYTHONWARNINGS": "ignore"},
     )  # fmt: skip
     problems = "\n".join(line for line in (done.stdout + done.stderr).splitlines() if not line.startswith("myst v"))
     assert done.returncode == 0, problems
     with open(out / "doctrees" / "environment.pickle", "rb") as handle:
         env = pickle.load(handle)
     py = env.domaindata["py"]
-    return set(py["objects"]), set(py["modules"]), set(env.found_docs)
+    return out / "html", set(py["objects"]), set(py["modules"]), set(env.found_docs)
+
+
+@pytest.fixture(scope="module")
+def built(site):
+    return site[1:]
 
 
 def test_the_site_builds_without_a_warning(built):
@@ -89,25 +95,14 @@ def test_every_public_name_and_module_has_a_page(built):
             assert getattr(cchsal, name).__name__ in modules
 
 
-@pytest.fixture
-def no_show(monkeypatch, tmp_path):
-    plt = pytest.importorskip("matplotlib.pyplot")
-    monkeypatch.setattr(plt, "show", lambda *args, **kwargs: None)
-    monkeypatch.chdir(tmp_path)
-    plt.close("all")
-    yield plt
-    plt.close("all")
-
-
-@pytest.mark.slow
 @pytest.mark.parametrize("script", EXAMPLES, ids=[path.stem for path in EXAMPLES])
-def test_gallery_script_runs_and_draws(script, no_show):
-    text = script.read_text()
-    assert re.match(r'"""\n[^\n]+\n=+\n', text), "a gallery script starts with a docstring with a title"
-    runpy.run_path(str(script), run_name="__main__")
-    figures = [no_show.figure(number) for number in no_show.get_fignums()]
-    assert figures, "the script draws a figure"
-    assert any(ax.images or ax.collections or ax.patches for figure in figures for ax in figure.axes)
+def test_gallery_script_ran_and_drew(site, script):
+    html = site[0]
+    assert re.match(r'"""\n[^\n]+\n=+\n', script.read_text()), "a gallery script starts with a docstring with a title"
+    page = (html / "auto_examples" / f"{script.stem}.html").read_text(encoding="utf-8")
+    pictures = sorted((html / "_images").glob(f"sphx_glr_{script.stem}_*.png"))
+    assert pictures and all(picture.stat().st_size > 5_000 for picture in pictures)
+    assert f"sphx_glr_{script.stem}_" in page and "Traceback" not in page
 
 
 def test_gallery_has_the_scripts_the_site_promises():
@@ -184,3 +179,55 @@ def test_api_reference_shows_no_commit_hash_or_load_average():
         for where, text in _documented_text(importlib.import_module(name)):
             found += [f"{where}: {m.group(0)}" for pattern in (HASH, LOAD) for m in pattern.finditer(text)]
     assert found == []
+
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed (apt-get install -y chromium)")
+
+
+def _chromium(page: Path, *mode: str) -> tuple[str, str]:
+    """Open ``page`` in headless Chromium, as tests/test_rendering.py does for the viewer;
+    return what it printed (the DOM with ``--dump-dom``) and its log."""
+    with tempfile.TemporaryDirectory() as profile:
+        result = subprocess.run(
+            [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+             "--disable-background-networking", "--disable-component-update", "--disable-sync",
+             f"--user-data-dir={profile}", "--enable-logging=stderr", "--v=0", "--window-size=1280,1000",
+             *mode, page.resolve().as_uri()],
+            capture_output=True, text=True, timeout=120, check=False,
+        )  # fmt: skip
+    return result.stdout, result.stderr
+
+
+def _console_errors(log: str) -> list[str]:
+    console = [line for line in log.splitlines() if "CONSOLE" in line]
+    return [line for line in console if re.search(r"uncaught|error|failed", line, re.IGNORECASE)]
+
+
+def _warm_pixels(png: Path) -> int:
+    """Pixels of the jet colormap's red-to-yellow half, which the theme itself never draws."""
+    image = pytest.importorskip("PIL.Image").open(png).convert("RGB")
+    import numpy as np
+
+    rgb = np.asarray(image).astype(int)
+    return int(((rgb[..., 0] > 180) & (rgb[..., 2] < 90) & (rgb[..., 0] - rgb[..., 2] > 120)).sum())
+
+
+@needs_chromium
+def test_the_built_index_opens_in_chromium_without_a_console_error(site):
+    html = site[0]
+    dom, log = _chromium(html / "index.html", "--dump-dom")
+    assert "<title>" in dom and "cchsal" in dom, log[-2000:]
+    assert 'href="auto_examples/index.html"' in dom and 'href="api/index.html"' in dom
+    assert _console_errors(log) == []
+
+
+@needs_chromium
+def test_a_gallery_picture_is_visible_in_chromium(site, tmp_path):
+    html = site[0]
+    _, log = _chromium(html / "auto_examples" / "index.html", f"--screenshot={tmp_path / 'gallery.png'}")
+    assert _console_errors(log) == []
+    _, _ = _chromium(html / "api" / "index.html", f"--screenshot={tmp_path / 'api.png'}")
+    # the gallery's thumbnails are jet-colored models; a page of text has none of those pixels
+    assert _warm_pixels(tmp_path / "api.png") < 50
+    assert _warm_pixels(tmp_path / "gallery.png") > 400  # about 1,400 at this window size

@@ -1,7 +1,10 @@
-"""The package as a user gets it: built into a wheel, installed into a fresh venv, run from an empty folder.
+"""The package as a user gets it: the release built, installed into a fresh venv, run from an empty folder.
 
-The wheel is built from a copy of ``pyproject.toml``, ``README.md`` and ``src/`` (nothing
-else of the checkout goes in), installed with ``pip install --no-deps`` into a new venv,
+``python -m build`` makes the sdist from a copy of the checkout's files (those git tracks,
+or every file when there is no git: a test run from an unpacked sdist), then the wheel
+from that sdist alone, as an installer building from the sdist would. Both pass ``twine
+check``; the sdist carries the tests, the documentation sources and the gallery, the wheel
+the package and its models. The wheel is installed with ``pip install --no-deps`` into a new venv,
 and the dependencies are made visible by a ``.pth`` line naming the site-packages of the
 venv running the tests. A ``.pth`` line adds a folder to ``sys.path`` without reading the
 ``.pth`` files inside it, so the editable install of the checkout stays invisible: the
@@ -22,6 +25,7 @@ import shutil
 import subprocess
 import sys
 import sysconfig
+import tarfile
 import time
 import zipfile
 from pathlib import Path
@@ -40,18 +44,19 @@ def _run(command, cwd, env, timeout=900):
 
 @pytest.fixture(scope="module")
 def installed(tmp_path_factory):
-    """(python, cchsal script, environment, wheel) of a fresh venv holding only the built wheel."""
+    """(python, cchsal script, environment, wheel, sdist) of a fresh venv holding only the wheel built from the sdist."""
     base = tmp_path_factory.mktemp("wheel")
     source = base / "source"
-    source.mkdir()
-    for name in ("pyproject.toml", "README.md"):
+    for name in _checkout_files():
+        (source / name).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy2(ROOT / name, source / name)
-    shutil.copytree(
-        ROOT / "src" / "cchsal", source / "src" / "cchsal", ignore=shutil.ignore_patterns("__pycache__", "*.pyc")
-    )
-    built = _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", base / "dist", source], base, None)
-    assert built.returncode == 0, built.stderr
+    # the sdist, then the wheel from the unpacked sdist (build's default with neither flag)
+    built = _run([sys.executable, "-m", "build", "--outdir", base / "dist", source], base, None)
+    assert built.returncode == 0, built.stdout[-3000:] + built.stderr[-3000:]
+    (sdist,) = (base / "dist").glob("cchsal-*.tar.gz")
     (wheel,) = (base / "dist").glob("cchsal-*.whl")
+    checked = _run([sys.executable, "-m", "twine", "check", "--strict", sdist, wheel], base, None)
+    assert checked.returncode == 0, checked.stdout + checked.stderr
 
     venv = WORK / "venv"
     shutil.rmtree(venv, ignore_errors=True)
@@ -71,7 +76,23 @@ def installed(tmp_path_factory):
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "CCHSAL_DEBUG", "PYTHONHOME")}
     env["NUMBA_CACHE_DIR"] = str(WORK / "numba-cache")
     env["PATH"] = f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}"
-    return python, venv / "bin" / "cchsal", env, wheel
+    return python, venv / "bin" / "cchsal", env, wheel, sdist
+
+
+def _checkout_files() -> list[str]:
+    """The files of the checkout that a release is made of: git's tracked and unignored
+    files, or, without git (a test run from an unpacked sdist), every file but build output."""
+    listed = subprocess.run(
+        ["git", "ls-files", "--cached", "--others", "--exclude-standard"], cwd=ROOT, capture_output=True, text=True
+    ) if (ROOT / ".git").exists() and shutil.which("git") else None  # fmt: skip
+    if listed is not None and listed.returncode == 0:
+        names = listed.stdout.splitlines()
+    else:
+        skip = {".venv", "build", "dist", "__pycache__", ".numba-cache", ".pytest_cache", "_build"}
+        names = [str(path.relative_to(ROOT)) for path in ROOT.rglob("*")
+                 if path.is_file() and not skip & set(path.relative_to(ROOT).parts)
+                 and not any(part.endswith(".egg-info") for part in path.parts)]  # fmt: skip
+    return [name for name in names if (ROOT / name).is_file()]
 
 
 @pytest.fixture
@@ -81,8 +102,21 @@ def empty(tmp_path):
     return folder
 
 
+def test_sdist_holds_the_tests_the_docs_sources_and_the_gallery(installed):
+    *_, sdist = installed
+    with tarfile.open(sdist) as archive:
+        names = {name.split("/", 1)[1] for name in archive.getnames() if "/" in name}
+    for name in ("pyproject.toml", "README.md", "CHANGELOG.md", "CONTRIBUTING.md", "MANIFEST.in", "Makefile",
+                 "constraints.txt", "tests/test_wheel.py", "tests/test_docs.py", "docs/conf.py", "docs/index.rst",
+                 "docs/method.rst", "examples/plot_saliency_models.py", "src/cchsal/data/cow.obj",
+                 "benchmarks/log/benchmarks.md"):  # fmt: skip
+        assert name in names, name
+    assert not any(name.startswith(("docs/_build/", "docs/api/", "docs/auto_examples/")) for name in names)
+    assert not any("__pycache__" in name or name.endswith(".pyc") for name in names)
+
+
 def test_wheel_holds_the_models_and_the_venv_imports_it(installed, empty):
-    python, _, env, wheel = installed
+    python, _, env, wheel, _ = installed
     names = zipfile.ZipFile(wheel).namelist()
     for model in ("cow.obj", "stanford-bunny.obj", "horse.ply", "README.md"):
         assert f"cchsal/data/{model}" in names
@@ -99,7 +133,7 @@ def test_wheel_holds_the_models_and_the_venv_imports_it(installed, empty):
 
 
 def test_demo_from_an_empty_folder(installed, empty):
-    python, cchsal, env, _ = installed
+    python, cchsal, env, *_ = installed
     done = _run([cchsal, "demo", "--quiet"], empty, env)
     assert done.returncode == 0, done.stderr
     out = empty / "bunny-saliency.ply"
@@ -112,7 +146,7 @@ def test_demo_from_an_empty_folder(installed, empty):
 
 
 def test_reproduce_figure_and_table_from_an_empty_folder(installed, empty):
-    _, cchsal, env, _ = installed
+    _, cchsal, env, *_ = installed
     done = _run([cchsal, "reproduce", "--quick", "--only", "fig7", "table1", "--out", "report", "--quiet"], empty, env)
     assert done.returncode == 0, done.stderr
     report = (empty / "report" / "index.md").read_text()
@@ -126,7 +160,7 @@ def test_reproduce_figure_and_table_from_an_empty_folder(installed, empty):
 
 
 def test_registration_experiment_from_an_empty_folder(installed, empty):
-    _, cchsal, env, _ = installed
+    _, cchsal, env, *_ = installed
     done = _run([cchsal, "experiment", "registration", "--quick", "--out", "registration", "--quiet"], empty, env)
     assert done.returncode == 0, done.stderr
     written = sorted(p.name for p in (empty / "registration").iterdir())
