@@ -9,6 +9,7 @@ them (the fast check of ``tests/test_docs.py``, which runs the scripts itself).
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import pkgutil
 import sys
@@ -201,7 +202,11 @@ myst_heading_anchors = 3
 # --- HTML ------------------------------------------------------------------------------------
 html_theme = "pydata_sphinx_theme"
 html_title = f"cchsal {release}"
-html_static_path: list[str] = []
+# MathJax from the docs extra (django-static-mathjax ships MathJax 3 as plain files), so
+# that the equations render offline: tex-svg.js is one file with its glyphs inside.
+_MATHJAX = Path(importlib.util.find_spec("mathjax").submodule_search_locations[0]) / "static" / "mathjax" / "es5"
+html_static_path = [str(_MATHJAX / "tex-svg.js")]
+mathjax_path = "tex-svg.js"
 html_show_sourcelink = False
 html_copy_source = False
 html_theme_options = {

@@ -231,3 +231,21 @@ def test_a_gallery_picture_is_visible_in_chromium(site, tmp_path):
     # the gallery's thumbnails are jet-colored models; a page of text has none of those pixels
     assert _warm_pixels(tmp_path / "api.png") < 50
     assert _warm_pixels(tmp_path / "gallery.png") > 400  # about 1,400 at this window size
+
+
+@needs_chromium
+def test_the_equations_are_typeset_offline(site):
+    # MathJax comes with the site (_static/tex-svg.js): no network, still rendered
+    dom, log = _chromium(site[0] / "method.html", "--virtual-time-budget=10000", "--dump-dom")
+    assert dom.count("<mjx-container") > 20, log[-2000:]
+    assert _console_errors(log) == []
+
+
+def test_no_page_loads_anything_from_the_network(site):
+    remote = re.compile(r"<(?:script|img|iframe)[^>]*\ssrc=[\"']?(?:https?:)?//|<link[^>]*\shref=[\"']?(?:https?:)?//[^>]*>")
+    loading = []
+    for page in site[0].rglob("*.html"):
+        for match in remote.finditer(page.read_text(encoding="utf-8")):
+            if "stylesheet" in match.group(0) or not match.group(0).startswith("<link"):
+                loading.append(f"{page.relative_to(site[0])}: {match.group(0)[:120]}")
+    assert loading == []
