@@ -125,12 +125,12 @@ def test_degenerate_clouds(tmp_path, content, message):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["--radius", "0"], "--radius: radius must be a finite number > 0; got 0.0"),
-        (["--radius", "-2"], "--radius: radius must be a finite number > 0; got -2.0"),
-        (["--radius-frac", "0"], "--radius-frac: radius_fraction must be a finite number > 0; got 0.0"),
-        (["--spread", "-1"], "--spread: spread must be a finite number >= 0; got -1.0"),
+        (["--radius", "0"], "--radius must be a finite number > 0; got 0.0"),
+        (["--radius", "-2"], "--radius must be a finite number > 0; got -2.0"),
+        (["--radius-frac", "0"], "--radius-frac must be a finite number > 0; got 0.0"),
+        (["--spread", "-1"], "--spread must be a finite number >= 0; got -1.0"),
         (["--bins", "zero"], "expected 'auto' or an integer"),
-        (["--quantization", "log"], "invalid choice"),
+        (["--quantization", "log"], "--quantization: unknown value 'log'"),
     ],
 )
 def test_bad_options_exit_1(tmp_path, args, message):
@@ -268,12 +268,12 @@ def test_bad_option_values_are_refused_before_the_saliency_runs(monkeypatch, cap
     monkeypatch.setattr(methods, "curvature_values", no_curvature)
     out = str(tmp_path / "o.ply")
     cases = [
-        (["saliency", str(COW), "-o", out, "--radius", "-1"], "--radius: radius must be a finite number > 0"),
-        (["saliency", str(COW), "-o", out, "--spread", "-1"], "--spread: spread must be a finite number >= 0"),
+        (["saliency", str(COW), "-o", out, "--radius", "-1"], "--radius must be a finite number > 0"),
+        (["saliency", str(COW), "-o", out, "--spread", "-1"], "--spread must be a finite number >= 0"),
         (["saliency", str(COW), "-o", out, "--method", "lee", "--spread", "1"], "--spread applies to --method cch"),
-        (["sample", str(COW), "-o", out, "--keep", "150%"], r"--keep: fraction must be in \(0, 1\]; got 1.5"),
-        (["simplify", str(COW), "-o", out, "--faces", "10", "--cap", "0.5"], "--cap: cap must be >= 1"),
-        (["simplify", str(COW), "-o", out, "--faces", "99999"], "--faces: target_faces must be <= n_faces"),
+        (["sample", str(COW), "-o", out, "--keep", "150%"], r"--keep must be in \(0, 1\]; got 1.5"),
+        (["simplify", str(COW), "-o", out, "--faces", "10", "--cap", "0.5"], "--cap must be >= 1"),
+        (["simplify", str(COW), "-o", out, "--faces", "99999"], "--faces must be <= the number of faces"),
     ]
     for argv, message in cases:
         assert main(argv) == 1, argv
@@ -288,10 +288,10 @@ def test_about_names_the_subject_or_the_option():
     with pytest.raises(Blame, match=r"^scan\.ply: bins must be"):
         with about("scan.ply"):
             raise ValueError("bins must be an integer >= 1; got 0")
-    with pytest.raises(Blame, match=r"^--faces: target_faces must be"):
+    with pytest.raises(Blame, match=r"^--faces must be"):
         with about("scan.ply", {"target_faces": "--faces"}):
             raise ValueError("target_faces must be an integer >= 1; got 0")
-    with pytest.raises(Blame, match=r"^--rank-start: rank_start"):
+    with pytest.raises(Blame, match=r"^--rank-start must be a number"):
         with about("scan.ply", ("rank_start",)):
             raise TypeError("rank_start must be a number")
     from cchsal.errors import InputError
@@ -307,9 +307,9 @@ def test_about_names_the_subject_or_the_option():
 def test_experiment_inputs_are_checked_before_it_runs(tmp_path, capsys):
     out = str(tmp_path / "registration")
     assert main(["experiment", "registration", "--fractions", "0", "--out", out]) == 1
-    assert "--fractions: fractions must be in (0, 1]; got 0" in capsys.readouterr().err
+    assert "--fractions must be in (0, 1]; got 0" in capsys.readouterr().err
     assert main(["experiment", "registration", "--trials", "0", "--out", out]) == 1
-    assert "--trials: trials must be an integer >= 1; got 0" in capsys.readouterr().err
+    assert "--trials must be an integer >= 1; got 0" in capsys.readouterr().err
     assert main(["experiment", "registration", "--models", "cow", "dragon.obj", "--out", out]) == 1
     assert "dragon.obj: not one of cow, bunny, horse and no such file" in capsys.readouterr().err
     assert not (tmp_path / "registration").exists()  # nothing ran, and the folder it made is gone

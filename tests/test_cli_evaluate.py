@@ -105,4 +105,4 @@ def test_mask_file_is_read_and_checked_by_the_library(sphere_files, capsys):
     assert main(["evaluate", str(folder / "saliency.npy"), str(folder / "truth.npy"),
                  "--mesh", str(folder / "sphere.ply"), "--mask", str(folder / "short.npy")]) == 1
     err = capsys.readouterr().err
-    assert err.startswith("cchsal: error: --mask: mask must have shape") and err.count("\n") == 1
+    assert err.startswith("cchsal: error: --mask must have shape") and err.count("\n") == 1

@@ -340,7 +340,7 @@ def test_a_missing_work_dir_is_input_error(cloud_file, tmp_path, capsys):
     code = _cli("saliency", path, "-o", tmp_path / "out.npy", "--tiles", "2", "--workers", "1",
                 "--work-dir", tmp_path / "nowhere")  # fmt: skip
     assert code == 1
-    assert "the work directory does not exist" in capsys.readouterr().err
+    assert "--work-dir " + str(tmp_path / "nowhere") + ": the folder does not exist" in capsys.readouterr().err
 
 
 def test_tiled_output_has_the_mode_of_a_normal_file(cloud_file, tmp_path):

@@ -39,7 +39,7 @@ def test_a_radius_whose_square_overflows_is_refused(mesh_file, tmp_path, capsys,
     """--radius 1e308: 2 r overflowed to inf in the grid, an internal error (exit 2)."""
     argv = [command[0], str(mesh_file), *[a.replace("OUT", str(tmp_path)) for a in command[1:]], "--radius", "1e308"]
     assert main([*argv, "--quiet"] if command[0] != "info" else argv) == 1
-    assert _error(capsys).startswith("cchsal: error: --radius: radius must be at most 1e+150")
+    assert _error(capsys).startswith("cchsal: error: --radius must be at most 1e+150")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.ply"]
 
 
@@ -164,9 +164,9 @@ def test_an_empty_output_name_is_refused(mesh_file, tmp_path, capsys, monkeypatc
 def test_a_negative_seed_names_the_option(mesh_file, tmp_path, capsys):
     """metro blamed the meshes ('expected non-negative integer'); sample ended in an internal error."""
     assert main(["metro", str(mesh_file), str(mesh_file), "--seed", "-1"]) == 1
-    assert _error(capsys) == "cchsal: error: --seed: rng must be a seed >= 0; got -1"
+    assert _error(capsys) == "cchsal: error: --seed must be a seed >= 0; got -1"
     assert main(["sample", str(mesh_file), "-o", str(tmp_path / "k.ply"), "--keep", "10%", "--seed", "-1", "--quiet"]) == 1
-    assert _error(capsys) == "cchsal: error: --seed: rng must be a seed >= 0; got -1"
+    assert _error(capsys) == "cchsal: error: --seed must be a seed >= 0; got -1"
 
 
 # ---------------------------------------------------------------------------- the pair budget
@@ -314,7 +314,7 @@ def test_a_refused_experiment_leaves_no_folder_and_names_the_flag(tmp_path, caps
     --models was blamed on --out."""
     out = tmp_path / "report"
     assert main(["experiment", "registration", "--quick", "--out", str(out), "--trials", "0", "--quiet"]) == 1
-    assert _error(capsys).startswith("cchsal: error: --trials: ")
+    assert _error(capsys).startswith("cchsal: error: --trials must")
     assert main(["experiment", "simplification", "--quick", "--out", str(out), "--models", "dragon", "--quiet"]) == 1
     assert _error(capsys) == "cchsal: error: dragon: not one of cow, bunny, horse and no such file"
     assert not out.exists()

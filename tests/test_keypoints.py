@@ -222,9 +222,9 @@ def test_cli_writes_indices_and_points(bumpy_file, tmp_path, capsys):
 @pytest.mark.parametrize(
     ("extra", "match"),
     [
-        (["--count", "0"], "--count: count must be an integer >= 1"),
-        (["--radius", "-2"], "--radius: radius must be a finite number > 0"),
-        (["--fraction", "150%"], r"--fraction: fraction must be in \(0, 1\]"),
+        (["--count", "0"], "--count must be an integer >= 1"),
+        (["--radius", "-2"], "--radius must be a finite number > 0"),
+        (["--fraction", "150%"], r"--fraction must be in \(0, 1\]"),
     ],
 )
 def test_cli_bad_values_exit_1(bumpy_file, tmp_path, capsys, extra, match):
@@ -240,7 +240,7 @@ def test_cli_count_and_fraction_exclusive(bumpy_file, tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_info:
         main(["keypoints", str(path), "-o", str(tmp_path / "kp.npy"), "--count", "5", "--fraction", "0.1"])
     assert exit_info.value.code == 1
-    assert "not allowed with argument --count" in capsys.readouterr().err
+    assert "cannot be given with --count" in capsys.readouterr().err
 
 
 def test_cli_bad_output_and_input(bumpy_file, tmp_path, capsys):

@@ -391,7 +391,7 @@ def test_cli_sample_rejects_a_bad_keep(tmp_path, capsys):
 
     out = str(tmp_path / "x.ply")
     assert main(["sample", str(cchsal.data.path("cow.obj")), "-o", out, "--keep", "0%"]) == 1
-    assert "--keep: fraction must be in (0, 1]; got 0.0" in capsys.readouterr().err
+    assert "--keep must be in (0, 1]; got 0.0" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exit_info:  # argparse's usage error, exit code 1
         main(["sample", str(cchsal.data.path("cow.obj")), "-o", out, "--keep", "ten"])
     assert exit_info.value.code == 1

@@ -1006,7 +1006,7 @@ def test_rank_weights_cap_scales_with_the_reduction():
     np.testing.assert_allclose(half, 1 + (full - 1) / 2, rtol=1e-12)
     np.testing.assert_array_equal(saliency_weights(s, mode="rank", reduction=0.0), np.ones(100))
     assert rank_reduction(1000, 250) == 0.75
-    with pytest.raises(ValueError, match=r"target_faces must be <= n_faces \(10\); got 11"):
+    with pytest.raises(ValueError, match=r"target_faces must be <= the number of faces \(10\); got 11"):
         rank_reduction(10, 11)
 
 

@@ -70,6 +70,7 @@ __all__ = [
     "auc",
     "correlation",
     "evaluate",
+    "top_fraction",
     "kl_divergence",
     "load_values",
     "nss",
@@ -130,7 +131,14 @@ def _pair(saliency, ground_truth):
     return saliency, ground_truth
 
 
-def _top_fraction(top) -> float:
+def top_fraction(top) -> float:
+    """``top`` as a float in (0, 1): the share of ground-truth elements counted as positives.
+
+    Raises
+    ------
+    ValueError, TypeError
+        ``top`` not a number in (0, 1).
+    """
     if isinstance(top, bool) or not isinstance(top, numbers.Real):
         raise TypeError(f"top must be a number in (0, 1); got {type(top).__name__}")
     top = float(top)
@@ -165,7 +173,7 @@ def positives(ground_truth, top: float = DEFAULT_TOP) -> np.ndarray:
     >>> positives([0.1, 0.9, 0.5, 0.3, 0.2], top=0.4)
     array([False,  True,  True, False, False])
     """
-    top = _top_fraction(top)
+    top = top_fraction(top)
     ground_truth = np.asarray(ground_truth)
     if ground_truth.ndim != 1:
         raise ValueError(f"ground_truth must have shape (m,); got {ground_truth.shape}")
@@ -414,7 +422,7 @@ def evaluate(
     >>> result.on, round(result.cc, 6)
     ('faces', 1.0)
     """
-    top = _top_fraction(top)
+    top = top_fraction(top)
     saliency = np.asarray(saliency)
     ground_truth = np.asarray(ground_truth)
     for name, values in (("saliency", saliency), ("ground_truth", ground_truth)):

@@ -41,7 +41,7 @@ from cchsal.neighbors import build_grid, candidate_ranges, check_pairs, check_ra
 from cchsal.smooth import gaussian_smooth
 
 __all__ = [
-    "keypoints", "point_spacing", "local_maxima", "coarse_register", "CoarseResult", "NMS_RADIUS_SPACINGS",
+    "keypoints", "check_keypoint_options", "point_spacing", "local_maxima", "coarse_register", "CoarseResult", "NMS_RADIUS_SPACINGS",
 ]
 
 # The default non-maximum-suppression radius, NMS_RADIUS_SPACINGS point spacings
@@ -222,6 +222,27 @@ def _count(n, count, fraction):
     return None
 
 
+def check_keypoint_options(*, count=None, fraction=None, radius=None, threshold=None, smoothing=None) -> None:
+    """The options of :func:`keypoints` that need no points, checked (the CLI, before it reads).
+
+    Raises
+    ------
+    ValueError, TypeError
+        As :func:`keypoints`: a ``count`` below 1, a ``fraction`` outside (0, 1], both, a
+        ``radius`` or ``smoothing`` that is not a finite number > 0, a non-finite ``threshold``.
+    """
+    _count(count if count is not None else 1, count, fraction)  # n = count: only "count > n" needs the points
+    if radius is not None:
+        check_radius(radius)
+    if smoothing is not None:
+        positive(smoothing, "smoothing")
+    if threshold is not None:
+        if isinstance(threshold, bool) or not isinstance(threshold, numbers.Real):
+            raise TypeError(f"threshold must be a number; got {type(threshold).__name__}")
+        if not np.isfinite(float(threshold)):
+            raise ValueError(f"threshold must be finite; got {float(threshold)}")
+
+
 def keypoint_response(points, faces=None, *, saliency=None, method="cch", smoothing=None, options=None):
     """The field :func:`keypoints` suppresses: the saliency, optionally Gaussian-smoothed.
 
@@ -337,6 +358,7 @@ def keypoints(
     n = len(points)
     if faces is not None:
         faces = as_faces(faces, n)
+    check_keypoint_options(count=count, fraction=fraction, radius=radius, threshold=threshold, smoothing=smoothing)
     wanted = _count(n, count, fraction)
     spacing = None
     if radius is None:

@@ -484,3 +484,35 @@ def curvature_choices() -> tuple:
     for row in METHODS.values():
         names.extend(name for name in row.curvature_methods if name not in names)
     return tuple(names)
+
+
+def check_method_options(method: str, curvature="auto", **options) -> None:
+    """Refuse bad options of ``method`` without any geometry: a caller that reads a file can
+    check what it was given before it reads (the CLI does).
+
+    Checks what the method would check before its curvature: the options it takes,
+    ``curvature`` among its estimators, and the scalar options of the CCH methods
+    (``radius``, ``radius_fraction``, ``bins``, ``quantization``, ``spread``) and of Lee
+    (``eps``). What depends on the data (the pair budget, a radius of 0) waits for it.
+
+    Raises
+    ------
+    ValueError, TypeError
+        As :func:`cchsal.saliency_details` would for the same options, naming the argument.
+    """
+    row = get(method)
+    row.check_options(options)
+    if isinstance(curvature, str):
+        if row.curvature is None and curvature != "auto":
+            raise ValueError(f"method {method!r} uses no curvature; got curvature={curvature!r}")
+        if row.curvature is not None and curvature not in row.curvature_methods:
+            raise ValueError(
+                f"curvature must be one of {', '.join(map(repr, row.curvature_methods))} for method {method!r} "
+                f"({row.curvature} curvature); got {curvature!r}"
+            )
+    if row.function in (cch, cch_paper):
+        from cchsal.settings import check_cch_options
+
+        check_cch_options(**{name: value for name, value in options.items() if name != "settings"})
+    elif row.function is lee:
+        positive(options.get("eps"), "eps", allow_none=True)

@@ -260,6 +260,17 @@ def max_pairs() -> float:
 _PAIRS_PER_SECOND = 1e9
 
 
+def _duration(seconds: float) -> str:
+    """``"about 3 min"``, ``"about 40 s"``, ``"under a second"``: never "about 0 min"."""
+    if seconds < 1.0:
+        return "under a second"
+    if seconds < 90.0:
+        return f"about {seconds:.0f} s"
+    if seconds < 90.0 * 60.0:
+        return f"about {seconds / 60.0:.0f} min"
+    return f"about {seconds / 3600.0:,.1f} h"
+
+
 def check_pairs(points, radius, name: str = "radius", *, n_total: int | None = None, label: str | None = None) -> None:
     """Refuse a ball radius whose passes would visit more than :func:`max_pairs` pairs.
 
@@ -299,11 +310,10 @@ def check_pairs(points, radius, name: str = "radius", *, n_total: int | None = N
     diagonal = float(np.linalg.norm(hi - lo))
     relative = f" ({radius / diagonal:.3g} x the bounding-box diagonal)" if diagonal > 0 else ""
     label = f"{name} {radius:.4g}{relative}" if label is None else label
-    minutes = estimate / _PAIRS_PER_SECOND / 60.0
     raise ValueError(
         f"{label} puts about {estimate:.2g} neighbor pairs in the balls of {n:,} points "
         f"({estimate / n:,.0f} per point), more than the limit of {limit:.2g}: a pass over them would "
-        f"take about {minutes:,.0f} min at {_PAIRS_PER_SECOND:.0g} pairs/s; give a smaller {name}, or set "
+        f"take {_duration(estimate / _PAIRS_PER_SECOND)} at {_PAIRS_PER_SECOND:.0g} pairs/s; give a smaller {name}, or set "
         f"{MAX_PAIRS_VARIABLE}={estimate:.2g} to run it anyway"
     )
 

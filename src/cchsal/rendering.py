@@ -51,6 +51,7 @@ __all__ = [
     "write_html",
     "color_limits",
     "colormap",
+    "image_size",
     "view_directions",
     "VIEW_NAMES",
     "ROBUST_PERCENTILES",
@@ -271,7 +272,14 @@ def _inputs(points, faces, scalar):
 MAX_IMAGE_SIDE = 8192
 
 
-def _as_size(size):
+def image_size(size) -> tuple:
+    """``size`` as (width, height) in pixels, each side 16 to :data:`MAX_IMAGE_SIDE`.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Not a pair of integers in that range.
+    """
     try:
         width, height = size
     except (TypeError, ValueError) as exc:
@@ -409,7 +417,7 @@ def render(
     points, faces, scalar = _inputs(points, faces, scalar)
     view_list, layout = _as_views(views)
     cameras = view_directions(views, up=up)
-    size = _as_size(size)
+    size = image_size(size)
     one_of(backend, "backend", BACKENDS)
     if point_size is not None:
         point_size = positive(point_size, "point_size")

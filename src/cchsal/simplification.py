@@ -241,7 +241,7 @@ def rank_reduction(n_faces, target_faces):
     n_faces = positive_int(n_faces, "n_faces")
     target_faces = positive_int(target_faces, "target_faces")
     if target_faces > n_faces:
-        raise ValueError(f"target_faces must be <= n_faces ({n_faces}); got {target_faces}")
+        raise ValueError(f"target_faces must be <= the number of faces ({n_faces}); got {target_faces}")
     return 1.0 - target_faces / n_faces
 
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -30,11 +31,68 @@ __all__ = [
 
 
 class Parser(argparse.ArgumentParser):
-    """argparse that exits with code 1 (bad input) on a usage error, not 2."""
+    """argparse with the CLI's error convention: one line ``cchsal: error: ...`` in the
+    command line's words with a pointer to ``--help``, exit code 1 (bad input), not 2 with
+    the whole usage block; and option values that look negative (``--keep -5%``,
+    ``--radius -1e3``) taken as values, not as unknown options."""
 
     def error(self, message):
-        self.print_usage(sys.stderr)
-        self.exit(EXIT_INPUT, f"{self.prog}: error: {message}\n")
+        hint = f"see '{self.prog} --help'"
+        self.exit(EXIT_INPUT, f"cchsal: error: {usage_words(message)} ({hint})\n")
+
+    def parse_args(self, args=None, namespace=None):
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:  # named by the command they were given to, not by the top-level parser
+            command = " ".join(getattr(parsed, dest) for dest in ("command", "experiment") if getattr(parsed, dest, None))
+            prog = f"{self.prog} {command}".strip()
+            listed = " ".join(extras)
+            self.exit(EXIT_INPUT, f"cchsal: error: unknown option or extra value: {listed} (see '{prog} --help')\n")
+        return parsed
+
+    def parse_known_args(self, args=None, namespace=None):
+        args = sys.argv[1:] if args is None else list(args)
+        return super().parse_known_args(self._values_that_look_negative(args), namespace)
+
+    def _values_that_look_negative(self, args: list) -> list:
+        """``--opt -5%`` as ``--opt=-5%`` when ``--opt`` takes one value and ``-5%`` is no option."""
+        takes_one = {o for a in self._actions if a.nargs is None and a.option_strings for o in a.option_strings}
+        known = {o for a in self._actions for o in a.option_strings}
+        joined, k = [], 0
+        while k < len(args):
+            word = args[k]
+            if word == "--":
+                joined += args[k:]
+                break
+            following = args[k + 1] if k + 1 < len(args) else None
+            if (word in takes_one and following is not None and following.startswith("-") and len(following) > 1
+                    and following.split("=", 1)[0] not in known):  # fmt: skip
+                joined.append(f"{word}={following}")
+                k += 2
+                continue
+            joined.append(word)
+            k += 1
+        return joined
+
+
+_ARGPARSE_WORDS = [
+    (re.compile(r"^argument ([^:]+): "), r"\1: "),
+    (re.compile(r"invalid int value: (.*)$"), r"expected an integer; got \1"),
+    (re.compile(r"invalid float value: (.*)$"), r"expected a number; got \1"),
+    (re.compile(r"^(?:COMMAND|EXPERIMENT): invalid choice: (.*) \(choose from (.*)\)$"), r"unknown command \1; choose from \2"),
+    (re.compile(r"invalid choice: (.*) \(choose from (.*)\)$"), r"unknown value \1; choose from \2"),
+    (re.compile(r"expected one argument$"), "expected a value after it"),
+    (re.compile(r"expected at least one argument$"), "expected one or more values after it"),
+    (re.compile(r"not allowed with argument (.*)$"), r"cannot be given with \1"),
+    (re.compile(r"^the following arguments are required: (.*)$"), r"required but not given: \1"),
+]
+
+
+def usage_words(message: str) -> str:
+    """An argparse message in the CLI's words (``argument --faces: invalid int value: 'x'``
+    becomes ``--faces: expected an integer; got 'x'``)."""
+    for pattern, replacement in _ARGPARSE_WORDS:
+        message = pattern.sub(replacement, message)
+    return message
 
 
 def command(sub, name: str, *, help: str, description: str, examples: str, run):
@@ -84,8 +142,11 @@ class UI:
 
 
 def stderr_progress(args):
-    """The experiments' line-by-line progress on stderr, or None under --quiet."""
-    return None if args.quiet else (lambda line: print(line, file=sys.stderr, flush=True))
+    """The experiments' line-by-line progress on stderr: on a terminal only, like every
+    command's progress (None when piped or under --quiet)."""
+    if args.quiet or not sys.stderr.isatty():
+        return None
+    return lambda line: print(line, file=sys.stderr, flush=True)
 
 
 # --------------------------------------------------------------------------- errors
@@ -93,11 +154,41 @@ def stderr_progress(args):
 
 class Blame(Exception):
     """A library ValueError/TypeError on its way to :func:`cchsal.cli.main`, with the file
-    or option it is about: main prints ``subject: message`` and exits 1 (see :func:`about`)."""
+    or option it is about: main prints ``subject: message`` and exits 1 (see :func:`about`).
 
-    def __init__(self, subject: str, error: Exception):
-        super().__init__(f"{subject}: {error}")
+    With ``cli_words``, the library's name for the option (``target_faces must be an
+    integer >= 1``) becomes the option (``--faces must be an integer >= 1``): the user
+    typed the option, not the keyword (see :func:`in_cli_words`).
+    """
+
+    def __init__(self, subject: str, error: Exception, *, cli_words: bool = False, keyword: str | None = None):
+        text = in_cli_words(subject, str(error), keyword) if cli_words else f"{subject}: {error}"
+        super().__init__(text)
         self.error = error
+
+
+# "radius must be", "size width must be", "max_normal_turn must be": the library's name first
+_LIBRARY_NAME = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)(?= (?:[a-z]+ )?must )")
+
+
+def in_cli_words(option: str, message: str, keyword: str | None = None) -> str:
+    """``message`` about ``option`` with the library's name for it (``keyword``, or the
+    name a "NAME must ..." message starts with) replaced by the option.
+
+    >>> in_cli_words("--faces", "target_faces must be an integer >= 1; got 0")
+    '--faces must be an integer >= 1; got 0'
+    >>> in_cli_words("--radius-frac", "radius_fraction 10 puts 1e12 pairs; give a smaller radius_fraction", "radius_fraction")
+    '--radius-frac 10 puts 1e12 pairs; give a smaller --radius-frac'
+    >>> in_cli_words("--faces", "the mesh has 10 faces")
+    '--faces: the mesh has 10 faces'
+    """
+    match = _LIBRARY_NAME.match(message)
+    keyword = keyword or (match.group(1) if match else None)
+    if keyword and "_" in keyword:  # an identifier: every mention of it
+        message = re.sub(rf"(?<![\w-]){re.escape(keyword)}(?![\w-])", option, message)
+    elif keyword and message.startswith(keyword + " "):
+        message = option + message[len(keyword) :]
+    return message if message.startswith(option) else f"{option}: {message}"
 
 
 @contextlib.contextmanager
@@ -119,14 +210,17 @@ def about(subject, options=None):
         yield
     except (ValueError, TypeError) as exc:
         first = str(exc).split(" ", 1)[0]
-        blamed = (options or {}).get(first, None if subject is None else str(subject))
+        option = (options or {}).get(first)
+        blamed = option or (None if subject is None else str(subject))
         if blamed is None and isinstance(exc, InputError):
             raise
         if isinstance(exc, InputError) and str(exc).startswith(str(blamed)):
             raise
         if blamed is None:
             raise InputError(str(exc)) from exc
-        raise Blame(blamed, exc) from exc
+        # an option's own check speaks of the option: "--faces must be ...", not "--faces: target_faces must"
+        about_option = option is not None or (blamed.startswith("--") and not isinstance(exc, InputError))
+        raise Blame(blamed, exc, cli_words=about_option, keyword=first if option else None) from exc
 
 
 # --------------------------------------------------------------------------- argument types
@@ -209,6 +303,20 @@ def check_output(out: str, inputs, suffixes=None, expected: str | None = None) -
         raise InputError(f"{out}: unsupported output extension {suffix or '(none)'!r}; supported: {', '.join(WRITE_SUFFIXES)}")
 
 
+def check_folder_option(option: str, path: str) -> None:
+    """An option naming an existing folder (``--work-dir``): refused before any work if it is not one."""
+    if not os.path.lexists(path):
+        raise InputError(f"{option} {path}: the folder does not exist")
+    if not os.path.isdir(path):
+        raise InputError(f"{option} {path}: is not a folder")
+
+
+def check_existing_file(option: str, path: str, expected: str = "") -> None:
+    """An option naming an input file (``--mask m.npy``): refused before any work if it is missing."""
+    if not os.path.lexists(path):
+        raise InputError(f"{option} {path}: no such file{f' ({expected})' if expected else ''}")
+
+
 def write_result(out: str, surface, values, ui: UI, name: str = "saliency") -> None:
     """Per-point values alone (``.npy``/``.csv``) or on the surface (every other suffix)."""
     from cchsal.io import write, write_scalar
@@ -247,7 +355,8 @@ def add_saliency_options(p: argparse.ArgumentParser) -> None:
                    help="CCH bins (default auto: the paper's formula)")  # fmt: skip
     p.add_argument(
         "--curvature", default="auto", choices=curvature_choices(),
-        help="curvature estimator (default auto: quadric fit; angle_defect for CCH on meshes, cotangent for Lee)",
+        help="curvature estimator (default auto: the quadric fit, on meshes and point clouds alike); on meshes also "
+        "angle_defect (Gaussian: the CCH methods, absk) or cotangent (mean: lee, absh)",
     )  # fmt: skip
     p.add_argument(
         "--quantization", choices=("uniform", "clipped"), default=DEFAULT_QUANTIZATION,
@@ -271,9 +380,10 @@ OPTION_OF = {keyword: f"--{dest.replace('_', '-')}" for dest, keyword in METHOD_
 
 
 def method_options(args) -> dict:
-    """The options of ``args`` that the chosen saliency method takes."""
+    """The options of ``args`` that the chosen saliency method takes, their values checked
+    (no geometry needed: the commands call this before they read the input)."""
     from cchsal.defaults import DEFAULT_QUANTIZATION
-    from cchsal.methods import METHODS, get
+    from cchsal.methods import METHODS, check_method_options, get
 
     takes = get(args.method).options
     if getattr(args, "spread", None) is not None and "spread" not in takes:
@@ -287,7 +397,13 @@ def method_options(args) -> dict:
             users = " or ".join(name for name, row in METHODS.items() if keyword in row.options)
             raise InputError(f"--{dest.replace('_', '-')} applies to --method {users} only; got --method {args.method}")
         options[keyword] = value
+    with about(None, {**OPTION_OF, "curvature": "--curvature"}):
+        check_method_options(args.method, getattr(args, "curvature", "auto") or "auto", **options)
     return options
+
+
+#: The estimators that need faces (the others fit quadrics to points).
+MESH_CURVATURES = ("angle_defect", "cotangent")
 
 
 def compute(surface, args, ui: UI):
@@ -301,6 +417,9 @@ def compute(surface, args, ui: UI):
     if stages is not None and ui.interactive and jit.first_run(curvature, *stages):
         ui.note("compiling kernels (first run only)…")
     options = method_options(args)
+    if not surface.is_mesh and args.curvature in MESH_CURVATURES:
+        raise InputError(f"{surface.path}: --curvature {args.curvature} needs a triangle mesh and this is a point cloud; "
+                         "use --curvature quadric (or auto)")  # fmt: skip
     with ui.step(f"{args.method.upper()} saliency of {surface.n_points:,} points"), about(surface.path, OPTION_OF):
         return saliency_details(surface, method=args.method, curvature=args.curvature, **options)
 

@@ -4,8 +4,14 @@ from __future__ import annotations
 
 import json
 
-from cchsal.cli.common import EXIT_OK, about, command, percent_or_fraction, read_surface
+from pathlib import Path
+
+from cchsal.cli.common import EXIT_OK, about, check_existing_file, command, percent_or_fraction, read_surface
 from cchsal.errors import InputError
+
+
+#: What `evaluate` reads as values alone (every other suffix is a surface with its values).
+VALUE_SUFFIXES = (".npy", ".csv", ".txt")
 
 
 def add_evaluate(sub) -> None:
@@ -45,8 +51,14 @@ def add_evaluate(sub) -> None:
 
 
 def run_evaluate(args, ui) -> int:
-    from cchsal.evaluate import evaluate, load_mask, load_values
+    from cchsal.evaluate import evaluate, load_mask, load_values, top_fraction
 
+    with about("--top", {"top": "--top"}):  # the options, before any file is read
+        top_fraction(args.top)
+    if args.mask is not None:
+        check_existing_file("--mask", args.mask)
+    if args.on is not None and args.mesh is None and Path(args.saliency).suffix.lower() in VALUE_SUFFIXES:
+        raise InputError(f"--on needs a mesh: give --mesh MESH ({args.saliency} holds values only)")
     saliency, saliency_surface = load_values(args.saliency)
     truth, _ = load_values(args.ground_truth)
     points = faces = None
@@ -61,6 +73,11 @@ def run_evaluate(args, ui) -> int:
             mask = load_mask(args.mask)
     if args.on is not None and faces is None:
         raise InputError("--on needs a mesh: give --mesh MESH (or a saliency .ply with faces)")
+    if faces is None and len(saliency) != len(truth):  # the library's advice (ground_truth_points) is no option here
+        raise InputError(
+            f"{args.saliency} holds {len(saliency):,} values and {args.ground_truth} {len(truth):,}; without a mesh "
+            "they must match element for element: give --mesh MESH to score per-vertex against per-face values"
+        )
     with about(f"{args.saliency} vs {args.ground_truth}", ("top", "mask")):
         result = evaluate(saliency, truth, points=points, faces=faces, on=args.on, top=args.top, mask=mask)
     if args.json:

@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 
 from cchsal.cli.common import EXIT_INTERNAL, EXIT_OK, Parser, about, command, percent_or_fraction, stderr_progress
+from cchsal.errors import InputError
 
 
 @contextlib.contextmanager
@@ -19,6 +20,8 @@ def _output_folder(path):
     they go: a refused flag left an empty folder, Ctrl-C a half-filled one. A folder that
     existed before is left as it is (its files are the user's).
     """
+    if os.path.lexists(path) and not os.path.isdir(path):
+        raise InputError(f"--out {path}: exists and is not a folder; give a folder (a missing one is created)")
     existed = os.path.lexists(path)
     try:
         yield

@@ -50,12 +50,17 @@ def add_keypoints(sub) -> None:
 
 def run_keypoints(args, ui) -> int:
     from cchsal.io import atomic_open, write_ply
-    from cchsal.keypoint_detection import keypoints
+    from cchsal.keypoint_detection import check_keypoint_options, keypoints
+    from cchsal.methods import check_method_options
 
     check_output(args.output, [args.input], (".npy", ".ply"), "keypoints are written as .npy (indices) or .ply (points)")
+    options = ("count", "fraction", "radius", "threshold", "smoothing")
+    with about(None, options):  # before the input is read
+        check_keypoint_options(count=args.count, fraction=args.fraction, radius=args.radius, threshold=args.threshold,
+                               smoothing=args.smoothing)  # fmt: skip
+        check_method_options(args.method)
     t0 = time.perf_counter()
     surface = read_surface(args.input, ui)
-    options = ("count", "fraction", "radius", "threshold", "smoothing")
     with ui.step(f"{args.method} keypoints of {surface.n_points:,} points"), about(args.input, options):
         indices, response = keypoints(
             surface.points, faces=surface.faces, count=args.count, fraction=args.fraction, radius=args.radius,
@@ -109,12 +114,15 @@ def add_register(sub) -> None:
 
 
 def run_register(args, ui) -> int:
+    from cchsal._validate import positive
     from cchsal.io import atomic_open
     from cchsal.registration import register
 
     if args.output is not None:
         check_output(args.output, [args.source, args.target], (".txt", ".csv"),
                      "the transform is written as text: use a .txt (or .csv) name")  # fmt: skip
+    with about("--max-distance"):  # before the clouds are read
+        positive(args.max_distance, "max_distance", allow_none=True)
     t0 = time.perf_counter()
     source = read_surface(args.source, ui)
     target = read_surface(args.target, ui)

@@ -6,8 +6,7 @@ import argparse
 import os
 from pathlib import Path
 
-from cchsal.cli.common import EXIT_OK, about, check_output, command, read_surface
-from cchsal.errors import InputError
+from cchsal.cli.common import EXIT_OK, about, check_existing_file, check_output, command, read_surface
 
 
 def _size_arg(text: str):
@@ -69,12 +68,27 @@ def _scalar(args, surface, ui):
             return gaussian_curvature(surface.points, surface.faces), "Gaussian curvature"
     if args.scalar == "none":
         return None, ""
-    if not os.path.lexists(args.scalar):
-        raise InputError(f"--scalar {args.scalar}: no such file (expected saliency, curvature, none or a .npy file)")
     from cchsal.io import read_values
 
     with about("--scalar"):
         return read_values(args.scalar, surface.n_points), Path(args.scalar).stem
+
+
+def _check_options(args) -> None:
+    """What the drawing needs, checked before the input is read and its saliency computed."""
+    import numpy as np
+
+    from cchsal.methods import check_method_options
+    from cchsal.rendering import colormap, image_size
+
+    with about("--size", {"size": "--size"}):
+        image_size(args.size)
+    with about("--cmap"):
+        colormap(args.cmap, np.zeros(1))
+    with about("--method", {"method": "--method"}):
+        check_method_options(args.method)
+    if args.scalar not in ("saliency", "curvature", "none"):
+        check_existing_file("--scalar", args.scalar, "expected saliency, curvature, none or a .npy file")
 
 
 def run_render(args, ui) -> int:
@@ -82,6 +96,7 @@ def run_render(args, ui) -> int:
 
     out = Path(args.output)
     check_output(args.output, [args.input], (".png", ".html"), "render writes .png (or .html for the viewer)")
+    _check_options(args)
     surface = read_surface(args.input, ui)
     scalar, title = _scalar(args, surface, ui)
     clim = None if args.clim == "minmax" else "robust"

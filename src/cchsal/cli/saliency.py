@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from cchsal.cli.common import EXIT_OK, OPTION_OF, about, add_saliency_options, auto_or_int, check_output, command
+from cchsal.cli.common import EXIT_OK, OPTION_OF, about, add_saliency_options, auto_or_int, check_folder_option
+from cchsal.cli.common import check_output, command
 from cchsal.cli.common import compute, method_options, percent_or_fraction, read_surface, summary, write_result
 from cchsal._validate import bbox_diagonal
 from cchsal.errors import InputError
@@ -60,10 +61,14 @@ def add_saliency(sub) -> None:
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
 
 
-def _run_tiled(args, ui, out: str) -> int:
-    from cchsal.defaults import SPREAD_FRACTION
-    from cchsal.tiling import TILED_METHODS, saliency_file
+def _check_tiled(args, out: str) -> None:
+    """The tiled engine's options, before anything is read."""
+    from cchsal._validate import positive_int
+    from cchsal.tiling import TILED_METHODS
+    from cchsal.tiling.files import OUTPUT_SUFFIXES
 
+    check_output(out, [args.input], OUTPUT_SUFFIXES, f"tiled saliency writes {', '.join(OUTPUT_SUFFIXES[:-1])} or "
+                 f"{OUTPUT_SUFFIXES[-1]}")  # fmt: skip
     if args.method not in TILED_METHODS:
         raise InputError(
             f"--tiles, --scheduler and --workers run --method {' or '.join(TILED_METHODS)}; got --method {args.method}"
@@ -72,6 +77,17 @@ def _run_tiled(args, ui, out: str) -> int:
         raise InputError(f"--spread applies to --method cch only; got --method {args.method}")
     if args.curvature not in ("auto", "quadric"):
         raise InputError("the tiled engine fits curvature by quadrics on the point cloud: use --curvature auto")
+    if args.workers is not None:
+        with about("--workers"):
+            positive_int(args.workers, "workers")
+    if args.work_dir is not None:
+        check_folder_option("--work-dir", args.work_dir)
+
+
+def _run_tiled(args, ui, out: str) -> int:
+    from cchsal.defaults import SPREAD_FRACTION
+    from cchsal.tiling import saliency_file
+
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     if args.workers is not None and args.workers > cores:
         ui.warn(f"--workers {args.workers} is more than the {cores} core(s) of this machine: the workers compete for them")
@@ -95,9 +111,13 @@ def run_saliency(args, ui) -> int:
     from cchsal.diagnostics import result_warnings
 
     out = args.output if args.output is not None else f"{Path(args.input).stem}.saliency.ply"
-    check_output(out, [args.input])
-    method_options(args)  # options the method does not take, refused before any reading
-    if args.tiles is not None or args.scheduler is not None or args.workers is not None:
+    tiled = args.tiles is not None or args.scheduler is not None or args.workers is not None
+    if tiled:
+        _check_tiled(args, out)
+    else:
+        check_output(out, [args.input])
+    method_options(args)  # every option checked before any reading
+    if tiled:
         return _run_tiled(args, ui, out)
     t0 = time.perf_counter()
     surface = read_surface(args.input, ui)
@@ -129,6 +149,10 @@ def add_info(sub) -> None:
 
 
 def run_info(args, ui) -> int:
+    from cchsal.methods import check_method_options
+
+    with about(None, OPTION_OF):  # before the input is read
+        check_method_options("cch", radius=args.radius, radius_fraction=args.radius_frac)
     surface = read_surface(args.input, ui)
     points = surface.points
     with about(args.input, OPTION_OF):
@@ -236,12 +260,12 @@ def run_sample(args, ui) -> int:
 
     check_output(args.output, [args.input])
     method_options(args)
-    t0 = time.perf_counter()
-    surface = read_surface(args.input, ui)
-    with about("--keep"):
-        sample_count(surface.n_points, args.keep)  # the fraction checked before the saliency is computed
+    with about("--keep", {"fraction": "--keep"}):
+        sample_count(1, args.keep)  # the fraction checked before the input is read
     with about("--seed", {"rng": "--seed"}):
         as_rng(args.seed)
+    t0 = time.perf_counter()
+    surface = read_surface(args.input, ui)
     result = compute(surface, args, ui)
     indices = sample_by_saliency(result.saliency, args.keep, mode=args.mode, rng=args.seed)
     kept = surface.subset(indices)

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cchsal.cli.common import EXIT_OK, about, check_output, command, compute, read_mesh
+from cchsal.cli.common import EXIT_OK, about, check_output, command, compute, method_options, read_mesh
 from cchsal.errors import InputError
 
 #: The library keywords that `cchsal simplify` passes straight from an option.
@@ -33,7 +33,7 @@ def add_simplify(sub) -> None:
         description=(
             "Collapse edges by Garland-Heckbert quadric error (QEM) down to --faces triangles, each "
             "vertex quadric weighted by its saliency as in the paper (III-C, eq. 7), and write the "
-            "simplified mesh as PLY."
+            "simplified mesh (PLY, OBJ, OFF or STL, by the output's suffix)."
         ),
         examples=(
             "examples:\n"
@@ -60,7 +60,7 @@ def add_simplify(sub) -> None:
         ),
     )  # fmt: skip
     p.add_argument("input", help="triangle mesh (.obj .ply .off .stl)")
-    p.add_argument("-o", "--output", required=True, help="output mesh (.ply)")
+    p.add_argument("-o", "--output", required=True, help="output mesh: .ply, .obj, .off or .stl (binary)")
     p.add_argument("--faces", type=int, required=True, metavar="N", help="target number of faces")
     p.add_argument("--weights", default=SIMPLIFY_WEIGHTS_CLI, metavar="METHOD|none|FILE.npy",
                    help=f"vertex weights: a saliency method ({', '.join(METHODS)}), none, or a .npy file "
@@ -121,17 +121,23 @@ def _weights_kind(args) -> str:
     return kind
 
 
+def _saliency_options(kind, args) -> None:
+    """``args`` as the saliency options of ``--weights METHOD``, checked (before any reading)."""
+    from cchsal.defaults import SIMPLIFY_CCH_CURVATURE, SIMPLIFY_CCH_QUANTIZATION
+
+    args.method, args.radius, args.radius_frac, args.bins, args.spread = kind, None, None, None, None
+    args.curvature = args.curvature or (SIMPLIFY_CCH_CURVATURE if kind == "cch" else "auto")
+    args.quantization = args.quantization or SIMPLIFY_CCH_QUANTIZATION
+    method_options(args)
+
+
 def _saliency_values(kind, surface, args, ui):
     """The saliency that weights the quadrics, and how it was found (for the summary)."""
-    from cchsal.defaults import SIMPLIFY_CCH_CURVATURE, SIMPLIFY_CCH_QUANTIZATION
     from cchsal.io import read_values
 
     if kind == "file":
         with about("--weights"):
             return read_values(args.weights, surface.n_points, name="saliency", non_negative=True), f"from {args.weights}"
-    args.method, args.radius, args.radius_frac, args.bins = kind, None, None, None
-    args.curvature = args.curvature or (SIMPLIFY_CCH_CURVATURE if kind == "cch" else "auto")
-    args.quantization = args.quantization or SIMPLIFY_CCH_QUANTIZATION
     result = compute(surface, args, ui)
     quantization = f", quantization {result.quantization}" if result.quantization is not None else ""
     return result.saliency, f"{kind} (curvature {result.curvature_method}{quantization})"
@@ -140,13 +146,14 @@ def _saliency_values(kind, surface, args, ui):
 def run_simplify(args, ui) -> int:
     import warnings
 
-    from cchsal._validate import normal_turn
+    from cchsal._validate import normal_turn, positive_int
     from cchsal.io import write
     from cchsal.simplification import rank_reduction, saliency_weights, simplify
 
-    check_output(args.output, [args.input])
-    if Path(args.output).suffix.lower() != ".ply":
-        raise InputError(f"{args.output}: the simplified mesh is written as PLY; use a .ply output")
+    from cchsal.io import MESH_SUFFIXES
+
+    check_output(args.output, [args.input], MESH_SUFFIXES,
+                 f"the simplified mesh is written as {', '.join(MESH_SUFFIXES[:-1])} or {MESH_SUFFIXES[-1]}")  # fmt: skip
     kind = _weights_kind(args)
     if args.placement is None:  # the rank weights' placement; eq. 7 keeps the paper's
         from cchsal.defaults import QEM_PLACEMENT, QEM_PLACEMENT_EQ7
@@ -157,8 +164,11 @@ def run_simplify(args, ui) -> int:
 
         args.max_normal_turn = MAX_NORMAL_TURN_EQ7 if args.weight_mode == "paper" else MAX_NORMAL_TURN_CLI
     with about("--weight-mode", _SIMPLIFY_OPTIONS):  # the weight options, before any work
+        positive_int(args.faces, "target_faces")
         saliency_weights(np.zeros(1), **_weight_options(args))
         normal_turn(args.max_normal_turn)
+    if kind not in ("none", "file"):
+        _saliency_options(kind, args)
     t0 = time.perf_counter()
     surface = read_mesh(args.input, ui)
     with about(args.input, _SIMPLIFY_OPTIONS):
@@ -245,8 +255,14 @@ def add_metro(sub) -> None:
 
 
 def run_metro(args, ui) -> int:
+    from cchsal._validate import as_rng, positive_int
     from cchsal.distance import metro
 
+    with about("--samples"):  # before the meshes are read
+        if args.samples is not None:
+            positive_int(args.samples, "samples")
+    with about("--seed", {"rng": "--seed"}):
+        as_rng(args.seed)
     a = read_mesh(args.a, ui)
     b = read_mesh(args.b, ui)
     with ui.step("measuring"), about(f"{args.a} / {args.b}", {"samples": "--samples", "rng": "--seed"}):

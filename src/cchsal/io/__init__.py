@@ -41,7 +41,9 @@ Writing
 :func:`write_ply` (faces, a float32 ``quality`` property that MeshLab and CloudCompare
 show as a scalar field, and ``red green blue`` from a colormap of it), :func:`write_scalar`
 (``.npy`` or ``.csv``), :func:`write_las` (LAS/LAZ with float32 extra dimensions, keeping a
-template's header and point records) and :func:`write` (dispatch by suffix). Every write
+template's header and point records), the mesh writers :func:`write_obj`, :func:`write_off`
+and :func:`write_stl` (binary, float32), and :func:`write` (dispatch by suffix): every mesh
+format read is written too (:data:`MESH_SUFFIXES`). Every write
 is atomic: the data go to a temporary file in the target's directory, which replaces the
 target only once it is complete; on any error the temporary file is removed and an
 existing target is left as it was.
@@ -79,7 +81,10 @@ of a binary PLY without reading them into memory.
 
 from cchsal.colors import jet
 from cchsal.io.atomic import atomic_open, atomic_path
-from cchsal.io.formats import READ_SUFFIXES, WRITE_SUFFIXES, read, write
+from cchsal.io.formats import MESH_SUFFIXES, READ_SUFFIXES, WRITE_SUFFIXES, read, write
+from cchsal.io.obj import write_obj
+from cchsal.io.off import write_off
+from cchsal.io.stl import write_stl
 from cchsal.io.npy import read_values
 from cchsal.io.las import las_header, las_scale, new_las_header, open_las_writer, write_las
 from cchsal.io.columns import write_scalar
@@ -106,4 +111,8 @@ __all__ = [
     "jet",
     "READ_SUFFIXES",
     "WRITE_SUFFIXES",
+    "MESH_SUFFIXES",
+    "write_obj",
+    "write_off",
+    "write_stl",
 ]

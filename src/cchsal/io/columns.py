@@ -11,7 +11,7 @@ from cchsal._validate import as_values
 from cchsal.io._common import Parsed, file_error, read_text, suffix_of, tokens_per_line
 from cchsal.io.atomic import atomic_open
 
-__all__ = ["read_columns", "write_rows", "write_scalar"]
+__all__ = ["read_columns", "write_rows", "write_int_rows", "write_scalar"]
 
 
 _SEPARATORS_TO_SPACE = bytes.maketrans(b",;", b"  ")
@@ -85,13 +85,22 @@ def read_columns(path: str) -> Parsed:
     return Parsed(np.ascontiguousarray(values[:, :3]), None, attributes)
 
 
-def write_rows(handle, table: np.ndarray, delimiter: str, *, header: str | None = None, chunk: int = 100_000):
-    """Text rows of floats in Python's shortest repr, which reads back to the same float64."""
+def write_rows(handle, table: np.ndarray, delimiter: str, *, header: str | None = None, chunk: int = 100_000,
+               prefix: str = ""):  # fmt: skip
+    """Text rows of floats in Python's shortest repr, which reads back to the same float64
+    (each row after ``prefix``: ``"v "`` for OBJ vertices)."""
     if header is not None:
         handle.write((header + "\n").encode("utf-8"))
     for start in range(0, len(table), chunk):
         rows = table[start : start + chunk].tolist()
-        handle.write(("\n".join(delimiter.join(map(repr, row)) for row in rows) + "\n").encode("ascii"))
+        handle.write(("\n".join(prefix + delimiter.join(map(repr, row)) for row in rows) + "\n").encode("ascii"))
+
+
+def write_int_rows(handle, table: np.ndarray, prefix: str = "", *, chunk: int = 100_000) -> None:
+    """Text rows of integers separated by spaces, each after ``prefix`` (``"f "``, ``"3 "``)."""
+    for start in range(0, len(table), chunk):
+        rows = np.asarray(table[start : start + chunk], dtype=np.int64).tolist()
+        handle.write(("\n".join(prefix + " ".join(map(str, row)) for row in rows) + "\n").encode("ascii"))
 
 
 def write_scalar(path, values, *, name: str = "saliency") -> None:

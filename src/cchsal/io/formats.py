@@ -14,13 +14,13 @@ from cchsal.io.atomic import atomic_open
 from cchsal.io.columns import read_columns, write_rows
 from cchsal.io.las import read_las, write_las
 from cchsal.io.npy import read_npy
-from cchsal.io.obj import read_obj
-from cchsal.io.off import read_off
+from cchsal.io.obj import read_obj, write_obj
+from cchsal.io.off import read_off, write_off
 from cchsal.io.ply import read_ply, write_ply
-from cchsal.io.stl import read_stl
+from cchsal.io.stl import read_stl, write_stl
 from cchsal.io.surface import Surface
 
-__all__ = ["READ_SUFFIXES", "WRITE_SUFFIXES", "read", "write"]
+__all__ = ["MESH_SUFFIXES", "READ_SUFFIXES", "WRITE_SUFFIXES", "read", "write"]
 
 
 _READERS: dict[str, Callable[[str], Parsed]] = {
@@ -123,8 +123,12 @@ def read(path, *, kind: str = "auto") -> Surface:
     return Surface(points, faces, parsed.attributes, path, parsed.source)
 
 
-#: File suffixes :func:`write` understands.
+#: File suffixes :func:`write` writes with per-point values (``quality``).
 WRITE_SUFFIXES = (".ply", ".npy", ".csv", ".xyz", ".txt", ".pts", ".las", ".laz")
+#: The mesh formats :func:`read` reads and :func:`write` writes (faces kept): a mesh command
+#: writes what it reads. Only PLY holds per-vertex values too.
+MESH_SUFFIXES = (".ply", ".obj", ".off", ".stl")
+_MESH_WRITERS = {".obj": write_obj, ".off": write_off, ".stl": write_stl}
 
 
 def write(
@@ -149,8 +153,10 @@ def write(
         keeping the header and records of a surface read from LAS; ``.npy``: an (n, 3) or
         (n, 4) float64 array, quality as the 4th column; ``.csv``: header ``x,y,z[,name]``
         and comma-separated rows; ``.xyz``/``.txt``: space-separated rows, quality as the
-        4th column; ``.pts``: the same after a count line. Only PLY keeps faces and
-        attributes (LAS keeps what its template holds). For the values alone, use
+        4th column; ``.pts``: the same after a count line; ``.obj``/``.off``/``.stl``: the
+        mesh alone (:func:`cchsal.io.obj.write_obj`, ``write_off``, ``write_stl``: no
+        ``quality``; STL rounds to float32 and drops vertices no face uses). PLY keeps
+        faces and attributes (LAS keeps what its template holds). For the values alone, use
         :func:`write_scalar`.
     surface_or_points : Surface or (n, 3) float
     faces : (f, 3) int or None
@@ -179,10 +185,11 @@ def write(
     """
     path = os.fspath(path)
     suffix = suffix_of(path)
-    if suffix not in WRITE_SUFFIXES:
+    if suffix not in WRITE_SUFFIXES + MESH_SUFFIXES:
         raise file_error(
-            path, f"unsupported extension {suffix or '(none)'!r} for writing; supported: {', '.join(WRITE_SUFFIXES)}"
-        )
+            path, f"unsupported extension {suffix or '(none)'!r} for writing; supported: "
+            f"{', '.join(dict.fromkeys(WRITE_SUFFIXES + MESH_SUFFIXES))}"
+        )  # fmt: skip
     attributes = {}
     if isinstance(surface_or_points, Surface):
         points = surface_or_points.points
@@ -197,7 +204,11 @@ def write(
     if suffix == ".csv" and not re.fullmatch(r"[^,\r\n]+", name):
         raise ValueError(f"name must be a CSV header without commas or newlines; got {name!r}")
 
-    if suffix == ".ply":
+    if suffix in _MESH_WRITERS:
+        if quality is not None:
+            raise ValueError(f"{suffix[1:].upper()} holds no per-vertex values; write the values to .ply, .npy or .csv")
+        _MESH_WRITERS[suffix](path, points, faces)
+    elif suffix == ".ply":
         if quality is not None:
             replaced = {"quality", "colors"} | ({"red", "green", "blue", "alpha"} if cmap is not None else set())
             attributes = {k: v for k, v in attributes.items() if k not in replaced}

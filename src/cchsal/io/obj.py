@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import os
 import re
 
 import numpy as np
 
+from cchsal._validate import as_faces, as_points
 from cchsal.io._common import Parsed, fan, file_error, read_text, to_numbers, tokens_per_line
+from cchsal.io.atomic import atomic_open
+from cchsal.io.columns import write_int_rows, write_rows
 
-__all__ = ["read_obj"]
+__all__ = ["read_obj", "write_obj"]
 
 
 _OBJ_VERTEX = re.compile(rb"^[ \t]*v[ \t]+([^\r\n]*)", re.MULTILINE)
@@ -66,3 +70,23 @@ def read_obj(path: str) -> Parsed:
             indices = indices - 1  # 1-based; an index 0 becomes -1 and fails the range check
         faces = fan(indices, face_lengths, path)
     return Parsed(points, faces, attributes)
+
+
+def write_obj(path, points, faces=None) -> None:
+    """Write a Wavefront OBJ: ``v x y z`` (shortest repr: reads back to the same float64)
+    and ``f a b c`` (1-based), every vertex kept in order (unreferenced ones too). Atomic.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Points not (n, 3) finite numbers, faces not (f, 3) integers in ``[0, n)``.
+    InputError
+        The target cannot be written (as :func:`cchsal.io.atomic_open`).
+    """
+    points = as_points(points)
+    faces = None if faces is None else as_faces(faces, len(points))
+    with atomic_open(os.fspath(path)) as handle:
+        handle.write(b"# written by cchsal\n")
+        write_rows(handle, points, " ", prefix="v ")
+        if faces is not None and len(faces):
+            write_int_rows(handle, faces + 1, "f ")

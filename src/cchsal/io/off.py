@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import os
 import re
 
 import numpy as np
 
+from cchsal._validate import as_faces, as_points
 from cchsal.io._common import Parsed, fan, file_error, read_text, to_numbers
+from cchsal.io.atomic import atomic_open
+from cchsal.io.columns import write_int_rows, write_rows
 
-__all__ = ["read_off"]
+__all__ = ["read_off", "write_off"]
 
 
 _OFF_KEYWORD = re.compile(r"^(ST)?(C)?(N)?(4)?(n)?OFF$")
@@ -68,3 +72,23 @@ def read_off(path: str) -> Parsed:
     flat = to_numbers([t for row, n in zip(face_rows, sizes) for t in row[1 : 1 + n]], path, "face indices", np.int64)
     faces = fan(flat, sizes, path) if n_faces else None
     return Parsed(points, faces, attributes)
+
+
+def write_off(path, points, faces=None) -> None:
+    """Write an ASCII OFF: ``OFF``, the counts, ``x y z`` rows (shortest repr: the same
+    float64 read back) and ``3 a b c`` rows (0-based), every vertex kept in order. Atomic.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Points not (n, 3) finite numbers, faces not (f, 3) integers in ``[0, n)``.
+    InputError
+        The target cannot be written.
+    """
+    points = as_points(points)
+    faces = np.empty((0, 3), dtype=np.int64) if faces is None else as_faces(faces, len(points))
+    with atomic_open(os.fspath(path)) as handle:
+        handle.write(f"OFF\n{len(points)} {len(faces)} 0\n".encode("ascii"))
+        write_rows(handle, points, " ")
+        if len(faces):
+            write_int_rows(handle, faces, "3 ")

@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import os
 import re
+import struct
 
 import numpy as np
 
+from cchsal._validate import as_faces, as_points
 from cchsal.io._common import Parsed, file_error, read_bytes, to_numbers, without_bom
+from cchsal.io.atomic import atomic_open
 
-__all__ = ["read_stl"]
+__all__ = ["read_stl", "write_stl"]
 
 
 _STL_VERTEX = re.compile(rb"vertex\s+(\S+)\s+(\S+)\s+(\S+)")
@@ -44,8 +48,7 @@ def read_stl(path: str) -> Parsed:
     data = read_bytes(path)
     binary_size = 84 + 50 * int(np.frombuffer(data, "<u4", 1, 80)[0]) if len(data) >= 84 else -1
     if len(data) == binary_size:
-        record = np.dtype([("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
-        corners = np.frombuffer(data, record, offset=84)["corners"].reshape(-1, 3).astype(np.float64)
+        corners = np.frombuffer(data, _RECORD, offset=84)["corners"].reshape(-1, 3).astype(np.float64)
     elif without_bom(path, data).lstrip()[:5].lower() == b"solid" and b"facet" in data:
         found = _STL_VERTEX.findall(data)
         if len(found) % 3:
@@ -68,3 +71,38 @@ def read_stl(path: str) -> Parsed:
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
     return Parsed(np.ascontiguousarray(unique[order]), rank[inverse.reshape(-1)].reshape(-1, 3))
+
+
+_RECORD = np.dtype([("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
+
+
+def write_stl(path, points, faces) -> None:
+    """Write a binary STL: one record per face, its unit normal and three corners in float32.
+
+    STL has no shared vertices: reading the file back merges equal corners, so vertices
+    no face uses are not in it, and coordinates are rounded to float32 (what every STL
+    holds). Atomic.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Points not (n, 3) finite numbers, faces missing or not (f, 3) integers in ``[0, n)``,
+        coordinates beyond float32's range.
+    InputError
+        The target cannot be written.
+    """
+    points = as_points(points)
+    if faces is None or len(faces) == 0:
+        raise ValueError("STL holds triangles only: give faces (write a point cloud as .ply, .xyz or .npy)")
+    faces = as_faces(faces, len(points))
+    if np.abs(points).max() > np.finfo(np.float32).max:
+        raise ValueError("points beyond float32's range (3.4e38) cannot be written as STL; write .ply")
+    corners = points[faces]
+    normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    length = np.linalg.norm(normal, axis=1, keepdims=True)
+    normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
+    records = np.zeros(len(faces), dtype=_RECORD)
+    records["normal"], records["corners"] = normal, corners
+    with atomic_open(os.fspath(path)) as handle:
+        handle.write(b"binary STL written by cchsal".ljust(80, b" ") + struct.pack("<I", len(faces)))
+        handle.write(records.tobytes())

@@ -439,7 +439,8 @@ def tiled_cch(
 def _work_folder(work_dir) -> str:
     """A fresh folder for the tile files, in ``work_dir`` or the system's temporary folder."""
     if work_dir is not None and not os.path.isdir(work_dir):
-        raise InputError(f"{os.fspath(work_dir)}: the work directory does not exist")
+        problem = "is not a folder" if os.path.lexists(work_dir) else "the work directory does not exist"
+        raise InputError(f"{os.fspath(work_dir)}: {problem}")
     try:
         return tempfile.mkdtemp(prefix="cchsal-tiles-", dir=None if work_dir is None else os.fspath(work_dir))
     except OSError as exc:
