@@ -6,3 +6,10 @@ class InputError(ValueError):
 
     The message is complete on its own and names the file or argument at fault.
     """
+
+
+class LeftoverWarning(UserWarning):
+    """Files that a run killed hard left behind were found and removed (``cchsal._leftovers``).
+
+    The CLI prints it as one ``cchsal: warning:`` line.
+    """

@@ -29,14 +29,16 @@ where what it raises for bad input becomes exit code 1.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
+import warnings
 
 from cchsal._signals import exit_code as signal_exit_code
 from cchsal._signals import terminate_like_interrupt
 from cchsal.cli import evaluate, experiment, keypoints, render, saliency, simplify
 from cchsal.cli.common import EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, UI, Blame, Parser
-from cchsal.errors import InputError
+from cchsal.errors import InputError, LeftoverWarning
 
 __all__ = ["COMMANDS", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT_OK", "UI", "build_parser", "main"]
 
@@ -74,6 +76,23 @@ def _prefer_openmp() -> None:
         numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 
+@contextlib.contextmanager
+def _leftover_warnings(ui):
+    """What a killed run left and this one removed: one ``cchsal: warning:`` line each."""
+    shown = warnings.showwarning
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, LeftoverWarning):
+            ui.warn(str(message))
+        else:
+            shown(message, category, filename, lineno, file, line)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", LeftoverWarning)
+        warnings.showwarning = show
+        yield
+
+
 def main(argv=None) -> int:
     """Run the CLI; returns the exit code (0 ok, 1 bad input, 2 internal error, 128 + n on signal n)."""
     parser = build_parser()
@@ -84,7 +103,7 @@ def main(argv=None) -> int:
     ui = UI(quiet=getattr(args, "quiet", False))
     _prefer_openmp()
     try:
-        with terminate_like_interrupt():
+        with terminate_like_interrupt(), _leftover_warnings(ui):
             return args.run(args, ui)
     except (InputError, Blame, ImportError) as exc:  # bad input: the one place it becomes exit code 1
         print(f"cchsal: error: {exc}", file=sys.stderr)

@@ -2,7 +2,9 @@
 
 :func:`atomic_open` gives a binary handle; :func:`atomic_path` gives the temporary file's
 path, for writers that need a path of their own (``numpy.lib.format.open_memmap``). Both
-write beside the target and rename once complete.
+write beside the target and rename once complete. The temporary file's name holds the
+writing process's stamp (``cchsal._leftovers``), so that a later write of the same target
+removes what a run killed hard left, with a :class:`cchsal.errors.LeftoverWarning`.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ import contextlib
 import os
 import secrets
 
+from cchsal._leftovers import remove_stale_temporaries, temporary_name
 from cchsal.io._common import file_error
 
 __all__ = ["atomic_open", "atomic_path"]
@@ -29,8 +32,10 @@ def _create_temporary(path: str) -> str:
     if os.path.isfile(path) and not os.access(path, os.W_OK):
         # a plain open() would refuse it; the rename would replace it behind the user's back
         raise file_error(path, "the file exists and is read-only; remove it or choose another name")
+    # a write of this target killed hard (SIGKILL) left its temporary file: removed, with a warning
+    remove_stale_temporaries(path)
     while True:
-        temporary = os.path.join(directory, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
+        temporary = temporary_name(path, secrets.token_hex(6))  # named with this process's stamp
         try:
             descriptor = os.open(temporary, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
         except FileExistsError:

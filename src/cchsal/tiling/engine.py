@@ -38,6 +38,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from cchsal._leftovers import remove_stale_tile_folders, write_owner
 from cchsal._validate import one_of, positive_int
 from cchsal.cch import histogram_totals, saliency_from_sums
 from cchsal.curvature import MIN_BALL_POINTS, MIN_FIT_POINTS, spacing_sampling
@@ -441,10 +442,18 @@ def _work_folder(work_dir) -> str:
     if work_dir is not None and not os.path.isdir(work_dir):
         problem = "is not a folder" if os.path.lexists(work_dir) else "the work directory does not exist"
         raise InputError(f"{os.fspath(work_dir)}: {problem}")
+    parent = tempfile.gettempdir() if work_dir is None else os.fspath(work_dir)
+    remove_stale_tile_folders(parent)  # what a run killed hard (SIGKILL) left there, with a warning
     try:
-        return tempfile.mkdtemp(prefix="cchsal-tiles-", dir=None if work_dir is None else os.fspath(work_dir))
+        work = tempfile.mkdtemp(prefix="cchsal-tiles-", dir=parent)
     except OSError as exc:
-        raise InputError(f"{work_dir or tempfile.gettempdir()}: cannot create the tile folder ({exc.strerror})") from exc
+        raise InputError(f"{parent}: cannot create the tile folder ({exc.strerror})") from exc
+    try:
+        write_owner(work)  # so that a later run can tell this folder's owner is gone
+    except OSError as exc:
+        shutil.rmtree(work, ignore_errors=True)
+        raise InputError(f"{parent}: cannot write in the tile folder ({exc.strerror})") from exc
+    return work
 
 
 @dataclass
