@@ -49,9 +49,11 @@ def _cases(tmp):
         (["saliency", COW, "-o", ply, "--method", "lee", "--curvature", "angle_defect"], "--curvature"),
         (["saliency", COW, "-o", npy, "--tiles", "2", "--radius", "0"], "--radius must be a finite number > 0"),
         (["saliency", COW, "-o", npy, "--tiles", "2", "--workers", "0"], "--workers must be an integer >= 1"),
+        (["saliency", COW, "-o", npy, "--workers", "1000"], "--workers=1000 local workers on"),
         (["saliency", COW, "-o", npy, "--tiles", "2", "--work-dir", f"{tmp}/none"], "--work-dir .*does not exist"),
         (["saliency", COW, "-o", npy, "--tiles", "2", "--work-dir", COW], "--work-dir .*is not a folder"),
         (["saliency", COW, "-o", ply, "--tiles", "2"], "tiled saliency writes .las, .laz or .npy"),
+        (["saliency", COW, "-o", npy, "--scheduler", "bogus"], "--scheduler bogus: expected an address like tcp://host"),
         # info
         (["info", COW, "--radius", "-1"], "--radius must be a finite number > 0"),
         (["info", COW, "--radius-frac", "0"], "--radius-frac must be a finite number > 0"),
@@ -88,9 +90,12 @@ def _cases(tmp):
         (["evaluate", npy, npy, "--top", "2"], r"--top must be in \(0, 1\)"),
         (["evaluate", npy, npy, "--mask", f"{tmp}/m.npy"], "--mask .*no such file"),
         (["evaluate", npy, npy, "--on", "faces"], "--on needs a mesh"),
+        (["evaluate", npy, npy, "--mesh", f"{tmp}/none.ply"], "--mesh .*no such file"),
         # experiments
         (["experiment", "registration", "--trials", "0", "--out", f"{tmp}/r"], "--trials must be an integer >= 1"),
         (["experiment", "simplification", "--targets", "0", "--out", f"{tmp}/s"], "--targets"),
+        (["experiment", "registration", "--seed", "-1", "--out", f"{tmp}/r"], "--seed must be a seed >= 0"),
+        (["experiment", "simplification", "--seed", "-1", "--out", f"{tmp}/s"], "--seed must be a seed >= 0"),
         (["experiment", "methods", "--out", COW], "--out .*not a folder"),
         (["reproduce", "--out", COW], "--out .*not a folder"),
         (["demo", "-o", f"{tmp}/d.jpg"], "unsupported output extension"),
@@ -223,3 +228,16 @@ def test_the_curvature_help_says_what_auto_does(capsys):
         main(["saliency", "--help"])
     text = " ".join(capsys.readouterr().out.split())
     assert "default auto: the quadric fit, on meshes and point clouds alike" in text
+
+
+def test_a_library_warning_names_the_options(tmp_path, capsys):
+    from cchsal.io import write
+    from cchsal.synthetic import sphere_mesh
+
+    mesh = tmp_path / "sphere.ply"
+    write(mesh, *sphere_mesh(1.0, subdivisions=2))
+    assert main(["simplify", str(mesh), "-o", str(tmp_path / "s.obj"), "--faces", "4", "--weights", "none",
+                 "--max-normal-turn", "1", "--quiet"]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert err.startswith("cchsal: warning: simplify stopped at") and "above --faces 4" in err, err
+    assert "--max-normal-turn 1 degrees" in err and not LIBRARY_WORDS.search(err), err

@@ -332,7 +332,7 @@ def test_workers_far_beyond_the_cores_are_refused(cloud_file, tmp_path, capsys):
     path, _ = cloud_file
     assert _cli("saliency", path, "-o", tmp_path / "out.npy", "--workers", "1000") == 1
     err = capsys.readouterr().err
-    assert "n_workers=1000 local workers" in err and "Traceback" not in err
+    assert "--workers=1000 local workers" in err and "Traceback" not in err
 
 
 def test_a_missing_work_dir_is_input_error(cloud_file, tmp_path, capsys):

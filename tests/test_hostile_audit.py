@@ -45,7 +45,7 @@ def test_a_radius_whose_square_overflows_is_refused(mesh_file, tmp_path, capsys,
 
 def test_radius_fraction_that_overflows_names_the_option(mesh_file, tmp_path, capsys):
     assert main(["saliency", str(mesh_file), "-o", str(tmp_path / "s.npy"), "--radius-frac", "1e300", "--quiet"]) == 1
-    assert _error(capsys).startswith("cchsal: error: --radius-frac: radius_fraction 1e+300")
+    assert _error(capsys).startswith("cchsal: error: --radius-frac 1e+300 x the bounding-box diagonal")
 
 
 def test_library_kernels_refuse_an_overflowing_radius():
@@ -259,7 +259,8 @@ def test_the_cli_refuses_a_radius_beyond_the_budget(small_budget, tmp_path, caps
     extra = ["--radius-frac", "10"] if option == "--radius-frac" else []
     args = [argv[0], str(source), *[a.replace("OUT", str(tmp_path)) for a in argv[1:]], *extra]
     assert main([*args, "--quiet"]) == 1
-    assert _error(capsys).startswith(f"cchsal: error: {option}: ")
+    error = _error(capsys)
+    assert error.startswith(f"cchsal: error: {option} ") and f"give a smaller {option}," in error, error
     assert sorted(p.name for p in tmp_path.iterdir()) == ["in.npy"]
 
 
@@ -278,7 +279,8 @@ def test_an_overflowing_lambda_names_the_option(mesh_file, tmp_path, capsys):
     argv = ["simplify", str(mesh_file), "-o", str(out), "--faces", "100", "--weight-mode", "paper", "--lam", "1e308"]
     assert main([*argv, "--quiet"]) == 1
     line = _error(capsys)
-    assert line.startswith("cchsal: error: --lam: lam 1e+308 x the largest saliency") and "RuntimeWarning" not in line
+    assert line.startswith("cchsal: error: --lam 1e+308 x the largest saliency") and "RuntimeWarning" not in line
+    assert line.endswith("give a smaller --lam")
     assert not out.exists()
 
 

@@ -560,11 +560,11 @@ def test_write_dispatch_round_trips(tmp_path):
     # Writing the result again replaces the old quality and colors instead of colliding.
     write(tmp_path / "s2.ply", back, quality=np.arange(5.0)[::-1].copy())
     np.testing.assert_array_equal(read(tmp_path / "s2.ply").attributes["quality"], np.arange(5.0)[::-1])
-    with pytest.raises(InputError, match=r"p\.obj: unsupported extension '\.obj' for writing"):
-        write(tmp_path / "p.obj", points)
+    with pytest.raises(InputError, match=r"p\.vtk: unsupported extension '\.vtk' for writing"):
+        write(tmp_path / "p.vtk", points)
     with pytest.raises(ValueError, match="name must be a CSV header without commas"):
         write(tmp_path / "p.csv", points, quality=quality, name="a,b")
-    assert not (tmp_path / "p.obj").exists()
+    assert not (tmp_path / "p.vtk").exists()
 
 
 def test_write_scalar(tmp_path):

@@ -152,3 +152,14 @@ def test_reproduce_prints_no_progress_into_a_pipe(tmp_path):
                            "--only", "fig3"], capture_output=True, text=True, env=env)  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert proc.stderr == "", proc.stderr
+
+
+@pytest.mark.parametrize("command", ["saliency", "sample"])
+def test_a_values_command_refuses_a_mesh_format_by_name_before_the_work(command, tmp_path, capsys, monkeypatch):
+    import cchsal.io.formats as formats
+
+    monkeypatch.setitem(formats._READERS, ".obj", lambda *_: pytest.fail("read before the output was checked"))
+    extra = ["--keep", "10%"] if command == "sample" else []
+    assert main([command, COW, "-o", str(tmp_path / "s.stl"), *extra]) == 1
+    err = capsys.readouterr().err
+    assert "STL holds no per-point values; write them to .ply (on the mesh), .npy or .csv" in err, err

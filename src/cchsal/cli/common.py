@@ -161,8 +161,10 @@ class Blame(Exception):
     typed the option, not the keyword (see :func:`in_cli_words`).
     """
 
-    def __init__(self, subject: str, error: Exception, *, cli_words: bool = False, keyword: str | None = None):
+    def __init__(self, subject: str, error: Exception, *, cli_words: bool = False, keyword: str | None = None,
+                 options: dict | None = None):  # fmt: skip
         text = in_cli_words(subject, str(error), keyword) if cli_words else f"{subject}: {error}"
+        text = keywords_in_cli_words(text, options or {})
         super().__init__(text)
         self.error = error
 
@@ -179,6 +181,8 @@ def in_cli_words(option: str, message: str, keyword: str | None = None) -> str:
     '--faces must be an integer >= 1; got 0'
     >>> in_cli_words("--radius-frac", "radius_fraction 10 puts 1e12 pairs; give a smaller radius_fraction", "radius_fraction")
     '--radius-frac 10 puts 1e12 pairs; give a smaller --radius-frac'
+    >>> in_cli_words("--tiles", "tiles=9 for 500 points: at most 1 tiles", "tiles")
+    '--tiles=9 for 500 points: at most 1 tiles'
     >>> in_cli_words("--faces", "the mesh has 10 faces")
     '--faces: the mesh has 10 faces'
     """
@@ -186,8 +190,10 @@ def in_cli_words(option: str, message: str, keyword: str | None = None) -> str:
     keyword = keyword or (match.group(1) if match else None)
     if keyword and "_" in keyword:  # an identifier: every mention of it
         message = re.sub(rf"(?<![\w-]){re.escape(keyword)}(?![\w-])", option, message)
-    elif keyword and message.startswith(keyword + " "):
+    elif keyword and message.startswith((keyword + " ", keyword + "=")):
         message = option + message[len(keyword) :]
+    if keyword:  # the advice: "give a smaller radius"
+        message = re.sub(rf"\b(a (?:smaller|larger|positive)) {re.escape(keyword)}\b", rf"\1 {option}", message)
     return message if message.startswith(option) else f"{option}: {message}"
 
 
@@ -209,7 +215,8 @@ def about(subject, options=None):
     try:
         yield
     except (ValueError, TypeError) as exc:
-        first = str(exc).split(" ", 1)[0]
+        named = re.match(r"[A-Za-z_]\w*", str(exc))  # "tiles=5 for ...", "radius must ..."
+        first = named.group(0) if named else ""
         option = (options or {}).get(first)
         blamed = option or (None if subject is None else str(subject))
         if blamed is None and isinstance(exc, InputError):
@@ -220,7 +227,7 @@ def about(subject, options=None):
             raise InputError(str(exc)) from exc
         # an option's own check speaks of the option: "--faces must be ...", not "--faces: target_faces must"
         about_option = option is not None or (blamed.startswith("--") and not isinstance(exc, InputError))
-        raise Blame(blamed, exc, cli_words=about_option, keyword=first if option else None) from exc
+        raise Blame(blamed, exc, cli_words=about_option, keyword=first if option else None, options=options) from exc
 
 
 # --------------------------------------------------------------------------- argument types
@@ -281,7 +288,7 @@ def read_mesh(path: str, ui: UI):
 def check_output(out: str, inputs, suffixes=None, expected: str | None = None) -> None:
     """Refuse an output that would overwrite an input, sits in a missing folder, or has a
     suffix the command does not write (``suffixes``; default :data:`cchsal.io.WRITE_SUFFIXES`)."""
-    from cchsal.io import WRITE_SUFFIXES
+    from cchsal.io import MESH_SUFFIXES, WRITE_SUFFIXES
 
     if not str(out).strip():
         raise InputError("-o: the output file name is empty")
@@ -299,8 +306,19 @@ def check_output(out: str, inputs, suffixes=None, expected: str | None = None) -
         raise InputError(f"{out}: cannot write in the folder {target.parent} (permission denied)")
     if target.is_file() and not os.access(target, os.W_OK):
         raise InputError(f"{out}: the file exists and is read-only; remove it or choose another name")
+    if suffixes is None and suffix in MESH_SUFFIXES and suffix not in WRITE_SUFFIXES:
+        raise InputError(f"{out}: {suffix[1:].upper()} holds no per-point values; write them to .ply (on the mesh), "
+                         ".npy or .csv")  # fmt: skip
     if suffixes is None and suffix not in WRITE_SUFFIXES:
         raise InputError(f"{out}: unsupported output extension {suffix or '(none)'!r}; supported: {', '.join(WRITE_SUFFIXES)}")
+
+
+def keywords_in_cli_words(message: str, options: dict) -> str:
+    """A library warning with ``keyword=value`` (``target_faces=800``) saying the options
+    instead (``--faces 800``): for the warnings a command prints."""
+    for keyword, option in options.items():
+        message = re.sub(rf"(?<![\w-]){re.escape(keyword)}=", f"{option} ", message)
+    return message
 
 
 def check_folder_option(option: str, path: str) -> None:

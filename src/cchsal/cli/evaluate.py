@@ -57,6 +57,8 @@ def run_evaluate(args, ui) -> int:
         top_fraction(args.top)
     if args.mask is not None:
         check_existing_file("--mask", args.mask)
+    if args.mesh is not None:
+        check_existing_file("--mesh", args.mesh)
     if args.on is not None and args.mesh is None and Path(args.saliency).suffix.lower() in VALUE_SUFFIXES:
         raise InputError(f"--on needs a mesh: give --mesh MESH ({args.saliency} holds values only)")
     saliency, saliency_surface = load_values(args.saliency)

@@ -31,6 +31,14 @@ def _output_folder(path):
         raise
 
 
+def _check_seed(args) -> None:
+    """--seed before any model is loaded (numpy would refuse a negative one mid-run)."""
+    from cchsal._validate import as_rng
+
+    with about("--seed", {"rng": "--seed"}):
+        as_rng(args.seed)
+
+
 def _say_result(ui, result) -> int:
     """An :class:`cchsal.experiments.ExperimentResult`: its notes, files and time."""
     for note in result.notes:
@@ -68,6 +76,7 @@ def add_experiment_registration(experiments) -> None:
 def run_experiment_registration(args, ui) -> int:
     from cchsal.experiments.registration import run_registration_experiment
 
+    _check_seed(args)
     with about(None, ("fractions", "trials")), _output_folder(args.out):
         result = run_registration_experiment(
             models=args.models, out_dir=args.out, fractions=args.fractions, quick=args.quick,
@@ -105,6 +114,7 @@ def add_experiment_simplification(experiments) -> None:
 def run_experiment_simplification(args, ui) -> int:
     from cchsal.experiments.simplification import run_simplification_experiment
 
+    _check_seed(args)
     with about(None, ("targets",)), _output_folder(args.out):
         result = run_simplification_experiment(
             models=args.models, out_dir=args.out, targets=args.targets, quick=args.quick, seed=args.seed,

@@ -63,7 +63,6 @@ def add_saliency(sub) -> None:
 
 def _check_tiled(args, out: str) -> None:
     """The tiled engine's options, before anything is read."""
-    from cchsal._validate import positive_int
     from cchsal.tiling import TILED_METHODS
     from cchsal.tiling.files import OUTPUT_SUFFIXES
 
@@ -78,10 +77,19 @@ def _check_tiled(args, out: str) -> None:
     if args.curvature not in ("auto", "quadric"):
         raise InputError("the tiled engine fits curvature by quadrics on the point cloud: use --curvature auto")
     if args.workers is not None:
-        with about("--workers"):
-            positive_int(args.workers, "workers")
+        from cchsal.tiling.executors import check_local_workers
+
+        with about("--workers", {"n_workers": "--workers"}):
+            check_local_workers(args.workers)
     if args.work_dir is not None:
         check_folder_option("--work-dir", args.work_dir)
+    if args.scheduler not in (None, "threads", "processes", "sync"):
+        from cchsal.tiling.executors import check_scheduler
+
+        try:  # an address: its form, and that a Dask scheduler answers there, before any reading
+            check_scheduler(args.scheduler)
+        except InputError as exc:
+            raise InputError(f"--{exc}") from None
 
 
 def _run_tiled(args, ui, out: str) -> int:

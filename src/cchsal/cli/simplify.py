@@ -8,13 +8,15 @@ from pathlib import Path
 
 import numpy as np
 
-from cchsal.cli.common import EXIT_OK, about, check_output, command, compute, method_options, read_mesh
+from cchsal.cli.common import EXIT_OK, about, check_output, command, compute, keywords_in_cli_words, method_options
+from cchsal.cli.common import read_mesh
 from cchsal.errors import InputError
 
 #: The library keywords that `cchsal simplify` passes straight from an option.
 _SIMPLIFY_OPTIONS = {
     "target_faces": "--faces", "lam": "--lam", "alpha_percentile": "--alpha-percentile", "cap": "--cap",
     "start_percentile": "--rank-start", "placement": "--placement", "max_normal_turn": "--max-normal-turn",
+    "mode": "--weight-mode",
 }  # fmt: skip
 
 
@@ -185,7 +187,7 @@ def run_simplify(args, ui) -> int:
         points, faces = simplify(surface.points, surface.faces, target_faces=args.faces, weights=weights,
                                  placement=args.placement, max_normal_turn=args.max_normal_turn)  # fmt: skip
     for warning in caught:
-        ui.warn(str(warning.message))
+        ui.warn(keywords_in_cli_words(str(warning.message), _SIMPLIFY_OPTIONS))
     with ui.step(f"writing {args.output}"):
         write(args.output, points, faces)
 

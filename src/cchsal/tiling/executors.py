@@ -343,7 +343,7 @@ def make_executor(scheduler, n_workers, progress):
         return ThreadExecutor(n_workers)
     if scheduler == "processes":
         if n_workers is not None:
-            _check_local_workers(n_workers)
+            check_local_workers(n_workers)
         return DaskExecutor(None, n_workers, progress)
     if not isinstance(scheduler, str):
         distributed = extras.require("distributed", "Tiled saliency on a Dask cluster")
@@ -358,7 +358,15 @@ def make_executor(scheduler, n_workers, progress):
     return DaskExecutor(scheduler, n_workers, progress)
 
 
-def _check_local_workers(n_workers) -> int:
+def check_local_workers(n_workers) -> int:
+    """``n_workers`` for a local run (threads or a local cluster): an integer from 1 to
+    :data:`MAX_WORKERS_PER_CORE` per core.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Anything else.
+    """
     n_workers = positive_int(n_workers, "n_workers")
     most = MAX_WORKERS_PER_CORE * _cores()
     if n_workers > most:
@@ -399,7 +407,7 @@ class StartingExecutor:
             extras.require("distributed", "Tiled saliency on a Dask cluster")
             extras.require("dask", "Tiled saliency on a Dask cluster")
             if n_workers is not None:
-                _check_local_workers(n_workers)
+                check_local_workers(n_workers)
             self.n_workers = int(n_workers or _cores())
             self._thread = threading.Thread(
                 target=self._start, args=(n_workers, progress), name="cchsal-cluster-start", daemon=True
@@ -458,7 +466,7 @@ class ThreadExecutor:
     def __init__(self, n_workers=None):
         from concurrent.futures import ThreadPoolExecutor
 
-        self.n_workers = _cores() if n_workers is None else _check_local_workers(n_workers)
+        self.n_workers = _cores() if n_workers is None else check_local_workers(n_workers)
         self.threads = max(1, _cores() // self.n_workers)
         self._pool = ThreadPoolExecutor(self.n_workers, thread_name_prefix="cchsal-tile")
 
