@@ -9,9 +9,11 @@ Four parts, all in one run (each measurement in its own subprocess, medians of
   ``auto_radius``, row grid, the fit kernel), the default regional CCH (quantization,
   row grid, histogram pass, score pass, smoothing pass), write; and the process start
   (interpreter + imports, then the first tiny call, which loads the numba cache).
-* ``cold``: ``cchsal saliency cow.obj`` with an empty numba cache (a fresh
-  ``NUMBA_CACHE_DIR`` per repeat) against the same command warm, and the compile seconds
-  per kernel (numba's compile events, each kernel's own share without its callees).
+* ``cold``: ``cchsal saliency cow.obj`` as a new user (fresh empty ``NUMBA_CACHE_DIR``,
+  ``HOME`` and ``XDG_CACHE_HOME`` per repeat) against the same command warm, wall and CPU
+  seconds (with ``--baseline-src`` also on that tree, alternating); ``cchsal compile`` and
+  the first run after it; and the compile seconds per kernel (numba's compile events, each
+  kernel's own share without its callees).
 * ``cli``: the whole CLI, ``cchsal saliency cloud.npy -o out.npy --quiet``, one process
   against ``--tiles auto --workers 2`` (unless ``--no-tiled``), on ``--cli-points``
   bunny-surface points; with ``--baseline-src DIR`` also the same command on the code of
@@ -185,14 +187,24 @@ def curvature_child(repeats: int) -> dict:
 
 def run_cli(arguments: list, source=None, **environment) -> float:
     """Wall seconds of one ``cchsal`` command; ``source``: run that tree's ``src`` instead."""
+    return run_timed(arguments, source, **environment)[0]
+
+
+def run_timed(arguments: list, source=None, **environment) -> tuple:
+    """(wall seconds, CPU seconds of the process and its children) of one ``cchsal`` command."""
+    import resource
+
     if source is None:
         command = [os.path.join(os.path.dirname(sys.executable), "cchsal"), *arguments]
     else:
         command = [sys.executable, "-m", "cchsal", *arguments]
         environment["PYTHONPATH"] = os.path.join(source, "src")
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     subprocess.run(command, check=True, capture_output=True, text=True, env={**os.environ, **environment})
-    return time.perf_counter() - t0
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def cold_child() -> dict:
@@ -223,21 +235,43 @@ def cold_child() -> dict:
     return dict(imports=imports, timings=result.timings, compile=own)
 
 
-def cold_part(repeats: int) -> dict:
+def new_user(work: str, name: str) -> dict:
+    """The environment of a new user: empty numba cache, home and XDG cache folders."""
+    folders = {key: os.path.join(work, name, key.lower()) for key in ("NUMBA_CACHE_DIR", "HOME", "XDG_CACHE_HOME")}
+    for folder in folders.values():
+        os.makedirs(folder)
+    return folders
+
+
+def cold_part(repeats: int, baseline=None) -> dict:
+    """``cchsal saliency cow.obj`` as a new user (empty numba cache, HOME, XDG_CACHE_HOME),
+    then warm (the same command again); ``baseline``: the same on another tree, alternating.
+    Also ``cchsal compile`` (this tree) and the first saliency run after it."""
     command = ["saliency", str(cchsal.data.path("cow.obj")), "-o", "", "--quiet"]
+    sides = {"now": None, **({"baseline": baseline} if baseline else {})}
+    runs = {side: {"cold": [], "warm": [], "cold_cpu": [], "warm_cpu": []} for side in sides}
+    compiled, after = [], []
     with tempfile.TemporaryDirectory() as work:
         command[3] = os.path.join(work, "cow.npy")
-        cold, warm, profiles = [], [], []
+        profiles = []
         for repeat in range(repeats):
-            empty = os.path.join(work, f"cache{repeat}")
-            cold.append(run_cli(command, NUMBA_CACHE_DIR=empty))
-            warm.append(run_cli(command, NUMBA_CACHE_DIR=empty))
+            for side, source in sides.items():
+                user = new_user(work, f"{side}{repeat}")
+                for kind in ("cold", "warm"):
+                    wall, cpu = run_timed(command, source, **user)
+                    runs[side][kind].append(wall)
+                    runs[side][f"{kind}_cpu"].append(cpu)
+            user = new_user(work, f"compile{repeat}")
+            compiled.append(run_timed(["compile", "--quiet"], **user)[0])
+            after.append(run_timed(command, **user)[0])
             profiles.append(measure("cold", NUMBA_CACHE_DIR=os.path.join(work, f"profile{repeat}")))
     stages = {key: float(np.median([p["timings"][key] for p in profiles])) for key in profiles[0]["timings"]}
     names = set().union(*(p["compile"] for p in profiles))
     kernels = {name: float(np.median([p["compile"].get(name, 0.0) for p in profiles])) for name in names}
-    return dict(cold=float(np.median(cold)), warm=float(np.median(warm)), stages=stages, kernels=kernels,
-                imports=float(np.median([p["imports"] for p in profiles])))
+    medians = {side: {key: float(np.median(values)) for key, values in result.items()} for side, result in runs.items()}
+    return dict(**medians["now"], sides=medians, runs=runs, stages=stages, kernels=kernels,
+                imports=float(np.median([p["imports"] for p in profiles])), compile=float(np.median(compiled)),
+                after_compile=float(np.median(after)))
 
 
 def cli_part(n_points: int, repeats: int, baseline=None, tiled: bool = True) -> dict:
@@ -316,8 +350,9 @@ def main() -> None:
     parser.add_argument("--mesh-levels", type=int, nargs="*", default=[1, 2, 3],
                         help="subdivisions of the bunny mesh in the profile (1: 140k, 2: 556k, 3: 2.2M vertices)")
     parser.add_argument("--cli-points", type=int, default=1_000_000)
-    parser.add_argument("--baseline-src", help="cli part: also time this source tree's CLI (e.g. a worktree "
-                        "of an older commit), alternating with the current one; profile part: see --baseline-sizes")
+    parser.add_argument("--baseline-src", help="cli and cold parts: also time this source tree's CLI (e.g. a "
+                        "worktree of an older commit), alternating with the current one; profile part: see "
+                        "--baseline-sizes")
     parser.add_argument("--baseline-sizes", type=int, nargs="*", default=[],
                         help="profile part: cloud sizes also profiled on the --baseline-src tree, right after")
     parser.add_argument("--no-tiled", action="store_true", help="cli part: skip the tiled run")
@@ -363,10 +398,17 @@ def main() -> None:
             print(f"| {name} | " + " | ".join(f"{stages[name]:.3f}" for _, stages in columns) + " |")
         print(flush=True)
     if "cold" in args.parts:
-        result = cold_part(args.repeats)
+        result = cold_part(args.repeats, args.baseline_src)
         ratio = result["cold"] / result["warm"]
-        print(f"first run, cchsal saliency cow.obj: empty cache {result['cold']:.2f} s, warm {result['warm']:.2f} s, "
-              f"ratio {ratio:.1f}; in the profiled cold process: imports {result['imports']:.2f} s, "
+        for side, m in result["sides"].items():
+            print(f"first run ({side}), cchsal saliency cow.obj as a new user: {m['cold']:.2f} s "
+                  f"({m['cold_cpu']:.2f} s CPU), warm {m['warm']:.2f} s ({m['warm_cpu']:.2f} s CPU): ratio "
+                  f"{m['cold'] / m['warm']:.1f} wall, {m['cold_cpu'] / m['warm_cpu']:.1f} CPU; per repeat "
+                  + ", ".join(f"{c:.2f}/{w:.2f}" for c, w in zip(result["runs"][side]["cold"],
+                                                                result["runs"][side]["warm"])), flush=True)
+        print(f"cchsal compile as a new user {result['compile']:.2f} s, then cchsal saliency cow.obj "
+              f"{result['after_compile']:.2f} s ({result['after_compile'] / result['warm']:.1f}x warm)", flush=True)
+        print(f"in the profiled cold process: imports {result['imports']:.2f} s, "
               + ", ".join(f"{key} {value:.2f} s" for key, value in result["stages"].items()), flush=True)
         print("\n| kernel (own compile seconds, median) | s |\n|---|---|")
         for name, seconds in sorted(result["kernels"].items(), key=lambda item: -item[1]):

@@ -75,7 +75,7 @@ def test_the_cli_is_a_package_with_one_entry_point():
     assert cli.main is cchsal.__main__.main
     parser = cli.build_parser()
     commands = next(a for a in parser._actions if a.dest == "command").choices
-    assert len(commands) == len(cli.COMMANDS) == 12
+    assert len(commands) == len(cli.COMMANDS) == 13
     for name, sub in commands.items():  # every command's --help has an example
         assert "cchsal " in (sub.epilog or ""), name
 

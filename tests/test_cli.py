@@ -69,7 +69,7 @@ def test_default_output_in_current_folder(tmp_path):
 
 
 @pytest.mark.parametrize(
-    "command", ["saliency", "info", "demo", "render", "simplify", "metro", "sample", "reproduce", "experiment"]
+    "command", ["saliency", "info", "demo", "render", "simplify", "metro", "sample", "reproduce", "experiment", "compile"]
 )
 def test_every_command_has_help_with_example(command):
     proc = run(command, "--help")

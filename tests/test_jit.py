@@ -2,6 +2,7 @@
 
 import importlib
 import re
+import subprocess
 import sys
 
 import numpy as np
@@ -42,3 +43,36 @@ def test_cli_says_it_compiles_on_a_terminal_only(tmp_path, monkeypatch, capsys):
     assert "compiling kernels (first run only)" in re.sub(r"\x1b\[[0-9;?]*[a-zA-Z]", "", capsys.readouterr().err)
     assert cli.main(["saliency", str(tmp_path / "cloud.npy"), "-o", str(out), "--quiet"]) == 0
     assert "compiling kernels" not in capsys.readouterr().err
+
+
+def test_compile_fills_the_cache_for_every_kernel_called_from_python(tmp_path):
+    # in a process of its own (this one may have compiled or loaded any kernel already):
+    # after `cchsal compile --all` every kernel that Python calls (the nogil ones, which
+    # cchsal._threads runs) has a compiled signature there, and a first-run check of the
+    # default pipeline's modules says the cache is filled
+    script = (
+        "import importlib, pkgutil, sys\n"
+        "import cchsal\n"
+        "from numba.core.dispatcher import Dispatcher\n"
+        "from cchsal import _jit, cch, curvature, regional, smooth\n"
+        "from cchsal.cli import main\n"
+        "assert main(['compile', '--all']) == 0\n"
+        "missing = []\n"
+        "for info in pkgutil.walk_packages(cchsal.__path__, prefix='cchsal.'):\n"
+        "    module = importlib.import_module(info.name)\n"
+        "    for name, value in vars(module).items():\n"
+        "        if (isinstance(value, Dispatcher) and value.py_func.__module__ == info.name\n"
+        "                and value.targetoptions.get('nogil') and not value.signatures):\n"
+        "            missing.append(info.name + '.' + name)\n"
+        "assert not missing, missing\n"
+        "assert not _jit.first_run(curvature, cch, regional, smooth)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=1800)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "compiling  saliency, mesh (cch, cch-paper)" in done.stdout
+    assert "compiling  tiled engine (cch, cch-paper)" in done.stdout
+
+
+def test_compile_is_a_command(capsys):
+    assert cli.main(["compile", "--quiet"]) == 0
+    assert capsys.readouterr().out == ""

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cchsal import neighbors
+from cchsal import neighbors, walk
 from cchsal.neighbors import build_grid, neighbor_counts
 
 
@@ -78,15 +78,42 @@ def test_candidate_ranges_and_forward_ranges_hold_exactly_the_neighbors(radius):
     hi = np.empty(grid.max_ranges(), dtype=np.int64)
     for s in range(grid.n_points):
         p = sorted_pts[s]
-        count = neighbors.candidate_ranges(*p, radius, *grid.arrays(), lo, hi)
+        count = walk.ball_ranges(grid.kernel, *p, radius, lo, hi)
         found = np.concatenate([np.arange(a, b) for a, b in zip(lo[:count], hi[:count])])
         assert len(np.unique(found)) == len(found)  # disjoint ranges
         assert np.array_equal(np.sort(found[inside[s, found]]), np.flatnonzero(inside[s]))
-        count = neighbors.forward_candidate_ranges(s, *p, radius, *grid.arrays(), lo, hi)
+        count = walk.forward_ranges(grid.kernel, s, radius, lo, hi)
         found = np.concatenate([np.arange(a, b) for a, b in zip(lo[:count], hi[:count])] + [np.zeros(0, int)])
         assert (found > s).all()
         expected = np.flatnonzero(inside[s])
         assert np.array_equal(np.sort(found[inside[s, found]]), expected[expected > s])
+
+
+
+@pytest.mark.parametrize("radius", [0.01, 0.3, 2.0])
+def test_chunks_cut_the_ranges_in_order(radius):
+    # rows along x hold thousands of points, so one range spans several chunks of walk.CHUNK
+    rng = np.random.default_rng(8)
+    pts = np.column_stack([rng.random(5000), rng.random(5000) * 0.02, rng.random(5000) * 0.02])
+    grid = build_grid(pts, radius)
+    lo, hi = np.empty(grid.max_chunks(), dtype=np.int64), np.empty(grid.max_chunks(), dtype=np.int64)
+    ranges_lo, ranges_hi = np.empty(grid.max_ranges(), dtype=np.int64), np.empty(grid.max_ranges(), dtype=np.int64)
+    longest = 0
+    for s in range(0, grid.n_points, 97):
+        p = (grid.xs[s], grid.ys[s], grid.zs[s])
+        for forward in (False, True):
+            if forward:
+                count = walk.forward_ranges(grid.kernel, s, radius, ranges_lo, ranges_hi)
+                chunks = walk.forward_chunks(grid.kernel, s, radius, lo, hi)
+            else:
+                count = walk.ball_ranges(grid.kernel, *p, radius, ranges_lo, ranges_hi)
+                chunks = walk.ball_chunks(grid.kernel, *p, radius, lo, hi)
+            assert ((hi[:chunks] - lo[:chunks] <= walk.CHUNK) & (hi[:chunks] > lo[:chunks])).all()
+            cut = [np.arange(a, b) for a, b in zip(lo[:chunks], hi[:chunks])]
+            whole = [np.arange(a, b) for a, b in zip(ranges_lo[:count], ranges_hi[:count])]
+            assert np.array_equal(np.concatenate(cut + [np.zeros(0, int)]), np.concatenate(whole + [np.zeros(0, int)]))
+            longest = max(longest, int((ranges_hi[:count] - ranges_lo[:count]).max(initial=0)))
+    assert (longest > 2 * walk.CHUNK) == (radius > 0.1)
 
 
 def _clouds():

@@ -9,7 +9,8 @@ from cchsal.neighbors import build_grid
 from cchsal.regional import regional_cch_saliency
 from cchsal.settings import CCHSettings
 from cchsal.tiling import PointSource, engine, tasks, tiled_cch
-from cchsal.tiling.cross import cross_saliency_sums, kept_counts
+from cchsal.cch import kept_counts
+from cchsal.tiling.cross import cross_saliency_sums
 from cchsal.tiling.layout import plan_layout
 
 RADIUS = 0.06

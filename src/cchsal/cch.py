@@ -48,9 +48,12 @@ from numba import njit
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values, one_of, percentile_pair, positive_int
 from cchsal.defaults import CLIP_PERCENTILES
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_radius, forward_candidate_ranges, locality_order
+from cchsal.neighbors import RadiusGrid, build_grid, check_radius, locality_order
 # bins_for, check_bins and QUANTIZATIONS are defined in cchsal.settings and stay importable from here
 from cchsal.settings import QUANTIZATIONS, CCHSettings, bins_for, cch_radius, check_bins, settings_or_options
+from cchsal.walk import (
+    ball_chunks, ball_ranges, chunk_buffers, forward_chunks, inside_chunk, point, range_buffers, squared_distance,
+)
 
 #: Below this many (center, neighbor) combinations the per-thread histograms are int32.
 _INT32_PAIR_LIMIT = 2**31
@@ -105,151 +108,112 @@ def quantize(curvature, bins: int, *, quantization: str = "uniform", clip_percen
     else:
         p_lo, p_hi = percentile_pair(clip_percentiles)
         lo, hi = (float(v) for v in np.percentile(g, [p_lo, p_hi]))
+    return quantize_with_bounds(g, bins, lo, hi)
+
+
+def quantize_with_bounds(curvature, bins: int, lo: float, hi: float) -> np.ndarray:
+    """The bins of :func:`quantize` for a range ``[lo, hi]`` given (found elsewhere: the tiled
+    engine's global minimum and maximum, or clip percentiles, of the whole cloud).
+
+    ``b = clip(floor((g - lo) / (hi - lo) * k), 0, k - 1)``, all zeros when ``hi <= lo``:
+    :func:`quantize` is this with the range of ``curvature`` itself, so a chunk of a cloud
+    gets the bins the whole cloud gets.
+
+    Parameters
+    ----------
+    curvature : (m,) float
+    bins : int
+    lo, hi : float
+
+    Returns
+    -------
+    point_bins : (m,) int64
+    """
+    g = np.asarray(curvature, dtype=np.float64)
+    lo, hi = float(lo), float(hi)
     if not hi > lo:
         return np.zeros(g.shape[0], dtype=np.int64)
     scaled = np.floor((g - lo) / (hi - lo) * bins)
     return np.clip(scaled, 0, bins - 1).astype(np.int64)
 
 
-#: Candidates per chunk of the two-step inner loops below (fits L1 with room to spare).
-_CHUNK = 1024
+@njit(cache=True)
+def _count_into_row(row, inside, lo_buf, hi_buf, n_chunks, grid, px, py, pz, r2, nbins):
+    # the second step of each chunk (cchsal.walk.inside_chunk): each 0/1 to the neighbor's bin
+    for t in range(n_chunks):
+        m = inside_chunk(grid, lo_buf[t], hi_buf[t], px, py, pz, r2, inside)
+        b = nbins[lo_buf[t]:hi_buf[t]]
+        for q in range(m):
+            row[b[q]] += inside[q]
 
 
 @njit(cache=True)
-def _count_into_row(row, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins):
-    # Two steps per chunk of a range: the distance tests into a 0/1 buffer (a loop the
-    # compiler can vectorize), then add each 0/1 to the neighbor's bin. No branch on the
-    # test, which mispredicts often with a third of the candidates outside the ball.
-    # Measured on bunny samples, N = 100k, one thread: 0.19 s with the test as a branch
-    # and runs of equal bins counted in a register, 0.14 s branch-free in one loop,
-    # 0.12 s in two steps.
-    for t in range(n_ranges):
-        start = lo_buf[t]
-        stop = hi_buf[t]
-        while start < stop:
-            m = min(stop - start, _CHUNK)
-            x = xs[start:start + m]
-            y = ys[start:start + m]
-            z = zs[start:start + m]
-            for q in range(m):
-                dx = x[q] - px
-                dy = y[q] - py
-                dz = z[q] - pz
-                inside[q] = dx * dx + dy * dy + dz * dz <= r2
-            b = nbins[start:start + m]
-            for q in range(m):
-                row[b[q]] += inside[q]
-            start += m
-
-
-@njit(cache=True)
-def _sum_ranges_both_ends(krow, side, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins):
+def _sum_both_ends(krow, side, inside, lo_buf, hi_buf, n_chunks, grid, px, py, pz, r2, nbins):
     # The pair's term goes to the center (returned sum) and to the neighbor (side[j]).
     # Two steps per chunk as in _count_into_row: N = 100k, one thread, 0.21 s with a
     # select in one loop, 0.13 s in two steps.
     s = 0
-    for t in range(n_ranges):
-        start = lo_buf[t]
-        stop = hi_buf[t]
-        while start < stop:
-            m = min(stop - start, _CHUNK)
-            x = xs[start:start + m]
-            y = ys[start:start + m]
-            z = zs[start:start + m]
-            for q in range(m):
-                dx = x[q] - px
-                dy = y[q] - py
-                dz = z[q] - pz
-                inside[q] = dx * dx + dy * dy + dz * dz <= r2
-            b = nbins[start:start + m]
-            sd = side[start:start + m]
-            for q in range(m):
-                v = krow[b[q]] * inside[q]
-                s += v
-                sd[q] += v
-            start += m
+    for t in range(n_chunks):
+        m = inside_chunk(grid, lo_buf[t], hi_buf[t], px, py, pz, r2, inside)
+        b = nbins[lo_buf[t]:hi_buf[t]]
+        sd = side[lo_buf[t]:hi_buf[t]]
+        for q in range(m):
+            v = krow[b[q]] * inside[q]
+            s += v
+            sd[q] += v
     return s
 
 
 @njit(cache=True, nogil=True)
-def _histogram_kernel(
-    start, stop, h, cx, cy, cz, cbins, radius,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    nbins, max_ranges,
-):
+def _histogram_kernel(start, stop, h, cx, cy, cz, cbins, radius, grid, nbins, max_chunks):
     # centers start:stop against the grid, counted into the worker's own histogram h
-    r2 = radius * radius
-    lo_buf = np.empty(max_ranges, dtype=np.int64)
-    hi_buf = np.empty(max_ranges, dtype=np.int64)
-    inside = np.empty(_CHUNK, dtype=np.int32)
+    lo_buf, hi_buf, inside = chunk_buffers(max_chunks, np.int32)
     for i in range(start, stop):
-        px = cx[i]
-        py = cy[i]
-        pz = cz[i]
-        n_ranges = candidate_ranges(
-            px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-            origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-        )
-        _count_into_row(h[cbins[i]], inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins)
+        n_chunks = ball_chunks(grid, cx[i], cy[i], cz[i], radius, lo_buf, hi_buf)
+        _count_into_row(h[cbins[i]], inside, lo_buf, hi_buf, n_chunks, grid, cx[i], cy[i], cz[i], radius * radius,
+                        nbins)
 
 
 @njit(cache=True, nogil=True)
 def _saliency_kernel(
-    start, stop, kept, hsum, cx, cy, cz, cbins, radius, kept_counts,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    nbins, max_ranges,
+    start, stop, side_kept, side_hsum, kept, hsum, cx, cy, cz, cbins, radius, kept_counts, grid, nbins, max_ranges,
 ):
     # Eq. 5 in integers: with P = H / total and T = 1 / nnz, every kept term is
     # T - H[b_i, b_j] / total, so S_i = kept_i / nnz - hsum_i / total where kept_i counts
     # the neighbors whose pair is kept and hsum_i sums their H. Integer sums are exact,
-    # carry no latency chain, and leave one rounding for the end.
+    # carry no latency chain, and leave one rounding for the end. With side arrays (not
+    # empty: the pairs across a tile boundary, cchsal.tiling.cross) each term goes to the
+    # grid point as well, in this worker's own rows (K is symmetric, as H is).
+    both = side_kept.shape[0] > 0
     r2 = radius * radius
-    lo_buf = np.empty(max_ranges, dtype=np.int64)
-    hi_buf = np.empty(max_ranges, dtype=np.int64)
+    lo_buf, hi_buf = range_buffers(max_ranges)
     for i in range(start, stop):
-        px = cx[i]
-        py = cy[i]
-        pz = cz[i]
         krow = kept_counts[cbins[i]]
-        n_ranges = candidate_ranges(
-            px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-            origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-        )
         c = 0
         s = 0
-        for t in range(n_ranges):
+        for t in range(ball_ranges(grid, cx[i], cy[i], cz[i], radius, lo_buf, hi_buf)):
             for j in range(lo_buf[t], hi_buf[t]):
-                dx = xs[j] - px
-                dy = ys[j] - py
-                dz = zs[j] - pz
-                v = krow[nbins[j]] if dx * dx + dy * dy + dz * dz <= r2 else 0
+                v = krow[nbins[j]] if squared_distance(grid, j, cx[i], cy[i], cz[i]) <= r2 else 0
+                e = 1 if v > 0 else 0
                 s += v
-                c += 1 if v > 0 else 0
+                c += e
+                if both:
+                    side_kept[j] += e
+                    side_hsum[j] += v
         kept[i] = c
         hsum[i] = s
 
 
 @njit(cache=True, nogil=True)
-def _self_histogram_kernel(
-    start, stop, h, radius, xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    nbins, max_ranges,
-):
+def _self_histogram_kernel(start, stop, h, radius, grid, nbins, max_chunks):
     # Self-join: every unordered pair {i, j}, i < j in sorted order, once, credited to
     # U[b_i, b_j] of the worker's own histogram h only; the caller forms
     # H = U + U^T + diag(bin counts) over the workers' U.
-    r2 = radius * radius
-    lo_buf = np.empty(max_ranges, dtype=np.int64)
-    hi_buf = np.empty(max_ranges, dtype=np.int64)
-    inside = np.empty(_CHUNK, dtype=np.int32)
+    lo_buf, hi_buf, inside = chunk_buffers(max_chunks, np.int32)
     for i in range(start, stop):
-        px = xs[i]
-        py = ys[i]
-        pz = zs[i]
-        n_ranges = forward_candidate_ranges(
-            i, px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-            origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-        )
-        _count_into_row(h[nbins[i]], inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins)
+        px, py, pz = point(grid, i)
+        n_chunks = forward_chunks(grid, i, radius, lo_buf, hi_buf)
+        _count_into_row(h[nbins[i]], inside, lo_buf, hi_buf, n_chunks, grid, px, py, pz, radius * radius, nbins)
 
 
 @njit(cache=True, nogil=True)
@@ -274,10 +238,7 @@ def _symmetric_sum(partial, workers, diagonal):
 
 
 @njit(cache=True, nogil=True)
-def _self_saliency_kernel(
-    start, stop, side, packed, radius, xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z,
-    cell, ny, nz, nbins, max_ranges, packed_counts,
-):
+def _self_saliency_kernel(start, stop, side, packed, radius, grid, nbins, max_chunks, packed_counts):
     # Self-join twin of _saliency_kernel: each unordered pair once. packed_counts holds
     # K * 2**shift + (K > 0) for the kept counts K (see _self_saliency_sums), so one
     # integer sum per point carries both hsum (high bits) and kept (low bits): one
@@ -285,27 +246,14 @@ def _self_saliency_kernel(
     # symmetric (H is), so the pair's term K[b_i, b_j] = K[b_j, b_i] goes to both ends:
     # to i in a register (packed[i], this task's own), to j in the worker's own side
     # array (no race; integer sums, so the result does not depend on the split).
-    r2 = radius * radius
-    lo_buf = np.empty(max_ranges, dtype=np.int64)
-    hi_buf = np.empty(max_ranges, dtype=np.int64)
-    inside = np.empty(_CHUNK, dtype=np.int64)
+    lo_buf, hi_buf, inside = chunk_buffers(max_chunks, np.int64)
     for i in range(start, stop):
-        px = xs[i]
-        py = ys[i]
-        pz = zs[i]
         krow = packed_counts[nbins[i]]
-        n_ranges = forward_candidate_ranges(
-            i, px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-            origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
+        px, py, pz = point(grid, i)
+        n_chunks = forward_chunks(grid, i, radius, lo_buf, hi_buf)
+        packed[i] = krow[nbins[i]] + _sum_both_ends(
+            krow, side, inside, lo_buf, hi_buf, n_chunks, grid, px, py, pz, radius * radius, nbins
         )
-        packed[i] = krow[nbins[i]] + _sum_ranges_both_ends(
-            krow, side, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, nbins
-        )
-
-
-def _grid_args(grid):
-    return (grid.xs, grid.ys, grid.zs, grid.row_keys, grid.row_start, grid.dense_rows,
-            grid.origin_y, grid.origin_z, grid.cell, grid.ny, grid.nz)
 
 
 # ------------------------------------------------------------------------------ kernel layer
@@ -471,7 +419,7 @@ def _self_histogram(grid: RadiusGrid, sorted_bins, bins: int):
     # one private upper-pair histogram per worker; no count can exceed n * n, so when
     # that fits in int32 the private copies take half the memory
     partial = np.zeros((workers, bins, bins), dtype=np.int32 if small else np.int64)
-    arguments = (grid.radius, *_grid_args(grid), sorted_bins, grid.max_ranges())
+    arguments = (grid.radius, grid.kernel, sorted_bins, grid.max_chunks())
     run_tasks(_self_histogram_kernel, bounds, workers, arguments, per_worker=(partial,))
     return _symmetric_sum(partial, workers, np.bincount(sorted_bins, minlength=bins))
 
@@ -509,40 +457,60 @@ def _self_saliency_sums(grid: RadiusGrid, sorted_bins, histogram, total, nnz, ha
     limit = total // nnz  # P <= T  <=>  H <= floor(total / nnz) for integers
     shift = int(n).bit_length()
     if float(n + halo) * float(limit) * 2.0**shift >= _PACK_LIMIT:
-        kept_counts, _, _ = _kept_counts(histogram)
-        return _saliency_sums(grid.xs, grid.ys, grid.zs, sorted_bins, grid.radius, kept_counts, grid, sorted_bins)
+        kept, hsum, _, _ = _saliency_sums(grid.xs, grid.ys, grid.zs, sorted_bins, grid.radius, kept_counts(histogram),
+                                          grid, sorted_bins)
+        return kept, hsum
     packed_counts = _pack_kept(histogram, limit, shift)
     bounds, workers = task_bounds(n)
     packed = np.empty(n, dtype=np.int64)
     side = np.zeros((workers, n), dtype=np.int64)
-    arguments = (packed, grid.radius, *_grid_args(grid), sorted_bins, grid.max_ranges(), packed_counts)
+    arguments = (packed, grid.radius, grid.kernel, sorted_bins, grid.max_chunks(), packed_counts)
     run_tasks(_self_saliency_kernel, bounds, workers, arguments, per_worker=(side,))
     sums = packed + side.sum(axis=0) if workers > 1 else packed + side[0]
     return sums & ((1 << shift) - 1), sums >> shift
 
 
-def _saliency_sums(cx, cy, cz, cbins, radius, kept_counts, grid, neighbor_bins):
-    """(kept, hsum) of eq. 5 for centers (in locality order) against the grid's points."""
+def _saliency_sums(cx, cy, cz, cbins, radius, kept, grid, neighbor_bins, *, both_ends: bool = False):
+    """(kept, hsum) of eq. 5 for centers (in locality order) against the grid's points,
+    and with ``both_ends`` the same sums for the grid's points (in sorted order; else None)."""
     n = cx.shape[0]
-    kept = np.empty(n, dtype=np.int64)
-    hsum = np.empty(n, dtype=np.int64)
+    center_kept = np.empty(n, dtype=np.int64)
+    center_hsum = np.empty(n, dtype=np.int64)
     bounds, workers = task_bounds(n)
-    arguments = (kept, hsum, cx, cy, cz, cbins, radius, kept_counts, *grid.arrays(), neighbor_bins,
-                 grid.max_ranges())
-    run_tasks(_saliency_kernel, bounds, workers, arguments)
-    return kept, hsum
+    side_kept = np.zeros((workers, grid.n_points if both_ends else 0), dtype=np.int64)
+    side_hsum = np.zeros_like(side_kept)
+    arguments = (center_kept, center_hsum, cx, cy, cz, cbins, radius, np.ascontiguousarray(kept, dtype=np.int64),
+                 grid.kernel, neighbor_bins, grid.max_ranges())
+    run_tasks(_saliency_kernel, bounds, workers, arguments, per_worker=(side_kept, side_hsum))
+    if not both_ends:
+        return center_kept, center_hsum, None, None
+    return center_kept, center_hsum, side_kept.sum(axis=0), side_hsum.sum(axis=0)
 
 
-def _kept_counts(histogram):
-    """H where eq. 3 keeps the pair (0 < P <= T, decided exactly in integers), else 0."""
+def kept_counts(histogram) -> np.ndarray:
+    """Eq. 3's kept entries of H: ``H[m, n]`` where ``0 < P <= T``, else 0 (in integers).
+
+    ``P <= T`` is ``H / sum(H) <= 1 / nnz(H)``, that is ``H <= sum(H) // nnz(H)`` for
+    integers, decided without rounding.
+
+    Parameters
+    ----------
+    histogram : (k, k) int
+
+    Returns
+    -------
+    (k, k) int64
+
+    Raises
+    ------
+    ValueError
+        A histogram that is not square, or empty (its sum is 0).
+    TypeError
+        Not integers.
+    """
     h = _as_histogram(histogram)
-    total = int(h.sum())
-    if total <= 0:
-        raise ValueError("histogram is empty (its sum is 0): no neighbor pairs were counted")
-    nnz = int(np.count_nonzero(h))
-    # P <= T  <=>  H / total <= 1 / nnz  <=>  H <= floor(total / nnz) for integers
-    kept = np.where((h > 0) & (h <= total // nnz), h, 0)
-    return np.ascontiguousarray(kept), total, nnz
+    total, nnz = histogram_totals(h)
+    return np.ascontiguousarray(np.where((h > 0) & (h <= total // nnz), h, 0))
 
 
 def _combine(kept, hsum, total, nnz):
@@ -597,7 +565,7 @@ def partial_histogram(centers, center_bins, grid: RadiusGrid, neighbor_bins, bin
     small = centers.shape[0] * grid.n_points < _INT32_PAIR_LIMIT
     bounds, workers = task_bounds(centers.shape[0])
     partial = np.zeros((workers, bins, bins), dtype=np.int32 if small else np.int64)
-    arguments = (cx, cy, cz, cb[order], radius, *grid.arrays(), nb, grid.max_ranges())
+    arguments = (cx, cy, cz, cb[order], radius, grid.kernel, nb, grid.max_chunks())
     run_tasks(_histogram_kernel, bounds, workers, arguments, per_worker=(partial,))
     return partial.sum(axis=0, dtype=np.int64)
 
@@ -636,20 +604,61 @@ def partial_saliency_sums(centers, center_bins, grid: RadiusGrid, neighbor_bins,
 
 
 def _partial_sums(centers, center_bins, grid, neighbor_bins, histogram, radius):
+    kept = kept_counts(histogram)
+    total, nnz = histogram_totals(histogram)
+    center_kept, center_hsum, _, _ = kept_saliency_sums(centers, center_bins, grid, neighbor_bins, kept, radius=radius)
+    return center_kept, center_hsum, total, nnz
+
+
+def kept_saliency_sums(centers, center_bins, grid: RadiusGrid, neighbor_bins, kept, *, radius=None,
+                       both_ends: bool = False):
+    """The integer sums of eq. 5 over the pairs from ``centers`` to the grid's points, given
+    :func:`kept_counts` of the global H; with ``both_ends`` also for the grid's end of each pair.
+
+    Each ordered pair (center, grid point) within the radius is visited once, from its
+    center. ``both_ends`` credits its term to the grid point too: the pairs across a tile
+    boundary, visited by one of the two tiles only (:mod:`cchsal.tiling.cross`).
+
+    Parameters
+    ----------
+    centers, center_bins, grid, neighbor_bins, radius
+        As in :func:`partial_saliency_sums`.
+    kept : (k, k) int
+        :func:`kept_counts` of the global H.
+    both_ends : bool
+
+    Returns
+    -------
+    center_kept, center_hsum : (c,) int64
+        In the order of ``centers``.
+    neighbor_kept, neighbor_hsum : (m,) int64 or None
+        The same per grid point, in the grid's input order (None without ``both_ends``).
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad shapes, bins outside ``[0, k)``, a non-square ``kept``, ``radius <= 0``.
+    """
     centers = as_points(centers, "centers", min_count=0)
     radius = grid.radius if radius is None else check_radius(radius)
-    kept_counts, total, nnz = _kept_counts(histogram)
-    k = kept_counts.shape[0]
+    kept = _as_histogram(kept)
+    k = kept.shape[0]
     cb = _as_bins(center_bins, centers.shape[0], k, "center_bins")
     nb = _as_bins(neighbor_bins, grid.n_points, k, "neighbor_bins")[grid.order]
     order = locality_order(grid, centers)
     cx, cy, cz = _split(centers[order])
-    kept_sorted, hsum_sorted = _saliency_sums(cx, cy, cz, cb[order], radius, kept_counts, grid, nb)
-    kept = np.empty_like(kept_sorted)
-    hsum = np.empty_like(hsum_sorted)
-    kept[order] = kept_sorted
-    hsum[order] = hsum_sorted
-    return kept, hsum, total, nnz
+    ck, ch, nk, nh = _saliency_sums(cx, cy, cz, cb[order], radius, kept, grid, nb, both_ends=both_ends)
+    center_kept = np.empty_like(ck)
+    center_hsum = np.empty_like(ch)
+    center_kept[order] = ck
+    center_hsum[order] = ch
+    if not both_ends:
+        return center_kept, center_hsum, None, None
+    neighbor_kept = np.empty_like(nk)
+    neighbor_hsum = np.empty_like(nh)
+    neighbor_kept[grid.order] = nk
+    neighbor_hsum[grid.order] = nh
+    return center_kept, center_hsum, neighbor_kept, neighbor_hsum
 
 
 def partial_saliency(centers, center_bins, grid: RadiusGrid, neighbor_bins, histogram, *, radius=None):

@@ -34,7 +34,8 @@ from numba import njit
 
 from ._validate import as_faces, as_points, as_values, one_of, positive, positive_int
 from ._threads import run_tasks, task_bounds
-from .neighbors import TASK_CENTERS, build_grid, candidate_ranges, kth_nearest_distances, locality_order
+from .neighbors import TASK_CENTERS, build_grid, kth_nearest_distances, locality_order
+from .walk import ball_ranges, range_buffers
 
 __all__ = [
     "gaussian_curvature",
@@ -638,9 +639,7 @@ def _fit_sums(bx, by, bz, bd, m, axes, ata, atz, cycles, keep):
 
 @njit(cache=True, nogil=True)
 def _quadric_ball(
-    start, stop, cx, cy, cz, orient, radii, index, min_points, max_fit,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    max_ranges, out, counts,
+    start, stop, cx, cy, cz, orient, radii, index, min_points, max_fit, grid, max_ranges, out, counts,
 ):
     """Fit centers ``start:stop``, each over its closed ball of radius ``radii[i]``: one walk
     over the grid's candidate ranges copies the ball's offsets into a buffer, and the
@@ -650,8 +649,8 @@ def _quadric_ball(
     Centers with fewer than ``min_points`` in their ball get ``counts < min_points`` and
     an untouched ``out`` row; the caller refits them over their nearest points.
     """
-    lo_buf = np.empty(max_ranges, dtype=np.int64)
-    hi_buf = np.empty(max_ranges, dtype=np.int64)
+    xs, ys, zs = grid.xs, grid.ys, grid.zs
+    lo_buf, hi_buf = range_buffers(max_ranges)
     capacity = 1024
     bx = np.empty(capacity)
     by = np.empty(capacity)
@@ -668,10 +667,7 @@ def _quadric_ball(
         px, py, pz = cx[i], cy[i], cz[i]
         radius = radii[i]
         r2 = radius * radius
-        n_ranges = candidate_ranges(
-            px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-            origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-        )
+        n_ranges = ball_ranges(grid, px, py, pz, radius, lo_buf, hi_buf)
         total = 0
         for t in range(n_ranges):
             total += hi_buf[t] - lo_buf[t]
@@ -745,7 +741,7 @@ def _ball_fit(points, centers, orient, radii, min_points):
     order of ``centers``.
     """
     # The grid is cut for a typical radius; a center with a larger ball just scans more
-    # rows (candidate_ranges serves any radius), so a few sparse regions with a long k-th
+    # rows (cchsal.walk.ball_ranges serves any radius), so a few sparse regions with a long k-th
     # neighbor distance do not coarsen the grid for everyone. Rows of side r (not the
     # CCH's r / 2): 405 -> more candidates per ball but 13 -> 6 rows, 0.89x the kernel's
     # CPU on the 140k bunny (docs/benchmarks.md).
@@ -765,7 +761,7 @@ def _ball_fit(points, centers, orient, radii, min_points):
     out = np.empty((count, 4))
     # the kernel writes each center's row in the order of `centers` (no scatter afterwards)
     arguments = (*located, orient, np.ascontiguousarray(radii[sequence]), sequence, min_points, MAX_FIT_POINTS,
-                 *grid.arrays(), max(span * span, grid.max_ranges()), out, counts)
+                 grid.kernel, max(span * span, grid.max_ranges()), out, counts)
     run_tasks(_quadric_ball, *task_bounds(count, TASK_CENTERS), arguments)
     return out, counts
 

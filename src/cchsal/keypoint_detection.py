@@ -32,13 +32,15 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 import cchsal._optional as extras
+from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_faces, as_points, as_values, positive, positive_int
 from cchsal.defaults import NMS_RADIUS_SPACINGS
-from cchsal.neighbors import build_grid, candidate_ranges, check_pairs, check_radius
+from cchsal.neighbors import build_grid, check_pairs, check_radius
 from cchsal.smooth import gaussian_smooth
+from cchsal.walk import ball_ranges, point, range_buffers, squared_distance
 
 __all__ = [
     "keypoints", "check_keypoint_options", "point_spacing", "local_maxima", "coarse_register", "CoarseResult", "NMS_RADIUS_SPACINGS",
@@ -52,51 +54,31 @@ SMOOTHING_TRUNCATE = 3.0
 _RADIUS_SHRINK = np.sqrt(2.0)
 #: Clouds of this many points or more estimate the spacing on every (n // this)-th point.
 _SPACING_SAMPLE = 50000
-_BLOCK = 256
 
 
-@njit(parallel=True, cache=True, nogil=True)
-def _strict_maxima_kernel(
-    rank, radius,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    max_ranges,
-):
+@njit(cache=True, nogil=True)
+def _strict_maxima_kernel(start, stop, keep, rank, radius, grid, max_ranges):
     # rank[s]: distinct integers (higher = stronger); a point is kept when no other point of
     # its closed ball outranks it.
-    n = xs.shape[0]
-    keep = np.zeros(n, dtype=np.bool_)
     r2 = radius * radius
-    n_blocks = (n + _BLOCK - 1) // _BLOCK
-    for b in prange(n_blocks):
-        lo_buf = np.empty(max_ranges, dtype=np.int64)
-        hi_buf = np.empty(max_ranges, dtype=np.int64)
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            px = xs[i]
-            py = ys[i]
-            pz = zs[i]
-            mine = rank[i]
-            n_ranges = candidate_ranges(
-                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-            )
-            alive = True
-            t = 0
-            while t < n_ranges and alive:
-                j = lo_buf[t]
-                stop = hi_buf[t]
-                while j < stop:
-                    if rank[j] > mine:
-                        dx = xs[j] - px
-                        dy = ys[j] - py
-                        dz = zs[j] - pz
-                        if dx * dx + dy * dy + dz * dz <= r2:
-                            alive = False
-                            break
-                    j += 1
-                t += 1
-            keep[i] = alive
-    return keep
-
+    lo_buf, hi_buf = range_buffers(max_ranges)
+    for i in range(start, stop):
+        px, py, pz = point(grid, i)
+        mine = rank[i]
+        n_ranges = ball_ranges(grid, px, py, pz, radius, lo_buf, hi_buf)
+        alive = True
+        t = 0
+        while t < n_ranges and alive:
+            j = lo_buf[t]
+            end = hi_buf[t]
+            while j < end:
+                if rank[j] > mine:
+                    if squared_distance(grid, j, px, py, pz) <= r2:
+                        alive = False
+                        break
+                j += 1
+            t += 1
+        keep[i] = alive
 
 
 def point_spacing(points) -> float:
@@ -195,9 +177,9 @@ def local_maxima(points, response, radius) -> np.ndarray:
         keep = np.ones(len(points), dtype=np.bool_)
     else:
         grid, order = _on_grid(points, radius)
-        sorted_keep = _strict_maxima_kernel(
-            np.ascontiguousarray(rank[order]), radius, *grid.arrays(), grid.max_ranges()
-        )
+        sorted_keep = np.zeros(len(points), dtype=np.bool_)
+        arguments = (sorted_keep, np.ascontiguousarray(rank[order]), radius, grid.kernel, grid.max_ranges())
+        run_tasks(_strict_maxima_kernel, *task_bounds(len(points)), arguments)
         keep = np.empty_like(sorted_keep)
         keep[order] = sorted_keep
     indices = np.flatnonzero(keep)

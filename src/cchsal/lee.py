@@ -43,11 +43,13 @@ import math
 import numbers
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
+from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values, bbox_diagonal, positive
 from cchsal.defaults import LEE_EPS_FRACTION, LEE_SCALES
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_pairs
+from cchsal.neighbors import RadiusGrid, build_grid, check_pairs
+from cchsal.walk import ball_ranges, point, range_buffers, squared_distance
 
 __all__ = ["lee_saliency", "lee_default_eps", "gaussian_difference", "local_maxima", "suppress", "TIE_TOLERANCE"]
 
@@ -56,9 +58,6 @@ __all__ = ["lee_saliency", "lee_default_eps", "gaussian_difference", "local_maxi
 #: isolated pair, rows of a regular grid along a straight feature) and rounding, which
 #: is near 1e-15 here, must not decide them; any real contrast is far larger.
 TIE_TOLERANCE = 1e-12
-#: Centers per work item: small enough to balance two threads, large enough that the
-#: per-block buffers cost nothing.
-_BLOCK = 128
 
 
 # --------------------------------------------------------------------------- kernels
@@ -122,19 +121,14 @@ def _weighted_sums(d2s, offsets, m, neg_inv8, inner2):
     return num_in, den_in, num_out, den_out
 
 
-@njit(parallel=True, cache=True, nogil=True)
-def _gaussian_difference_kernel(
-    sigmas, curvature, radius,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    max_ranges,
-):
-    # Centers are the grid's own points in sorted order, so center s is neighbor s and
-    # the output is in sorted order too. ``sigmas`` is sorted in decreasing order: the
-    # neighbors of the largest outer ball are gathered once, then compacted to each
-    # smaller ball in turn, so exp runs once per (pair, scale) that needs it.
-    n = xs.shape[0]
+@njit(cache=True, nogil=True)
+def _gaussian_difference_kernel(start, stop, out, sigmas, curvature, radius, grid, max_ranges):
+    # Centers start:stop are the grid's own points in sorted order, so center s is
+    # neighbor s and the output is in sorted order too. ``sigmas`` is sorted in decreasing
+    # order: the neighbors of the largest outer ball are gathered once, then compacted to
+    # each smaller ball in turn, so exp runs once per (pair, scale) that needs it. Each
+    # center is summed in one fixed order, so the result does not depend on the tasks.
     n_scales = sigmas.shape[0]
-    out = np.empty((n_scales, n), dtype=np.float64)
     outer2 = np.empty(n_scales, dtype=np.float64)
     inner2 = np.empty(n_scales, dtype=np.float64)
     neg_inv8 = np.empty(n_scales, dtype=np.float64)
@@ -145,114 +139,84 @@ def _gaussian_difference_kernel(
         outer2[k] = outer * outer
         inner2[k] = inner * inner
         neg_inv8[k] = -1.0 / (2.0 * (2.0 * sigmas[k]) ** 2)
-    n_blocks = (n + _BLOCK - 1) // _BLOCK
-    for b in prange(n_blocks):
-        lo_buf = np.empty(max_ranges, dtype=np.int64)
-        hi_buf = np.empty(max_ranges, dtype=np.int64)
-        capacity = 1024
-        d2s = np.empty(capacity, dtype=np.float64)
-        offsets = np.empty(capacity, dtype=np.float64)
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            px = xs[i]
-            py = ys[i]
-            pz = zs[i]
-            center_c = curvature[i]
-            n_ranges = candidate_ranges(
-                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-            )
-            n_candidates = 0
-            for t in range(n_ranges):
-                n_candidates += hi_buf[t] - lo_buf[t]
-            if n_candidates > capacity:
-                capacity = 2 * n_candidates
-                d2s = np.empty(capacity, dtype=np.float64)
-                offsets = np.empty(capacity, dtype=np.float64)
-            limit = outer2[0]
-            m = 0
-            for t in range(n_ranges):
-                for j in range(lo_buf[t], hi_buf[t]):
-                    dx = xs[j] - px
-                    dy = ys[j] - py
-                    dz = zs[j] - pz
-                    d2 = dx * dx + dy * dy + dz * dz
-                    # branch-free append; G - C(v) is summed rather than G: the common
-                    # offset C(v) cancels in S exactly, so a constant C gives S = 0
-                    # exactly (not rounding noise that min-max normalization blows up)
-                    d2s[m] = d2
-                    offsets[m] = curvature[j] - center_c
-                    m += 1 if d2 < limit else 0
-            for k in range(n_scales):
-                if k > 0:
-                    limit = outer2[k]
-                    kept = 0
-                    for q in range(m):
-                        d2 = d2s[q]
-                        d2s[kept] = d2
-                        offsets[kept] = offsets[q]
-                        kept += 1 if d2 < limit else 0
-                    m = kept
-                num_in, den_in, num_out, den_out = _weighted_sums(d2s, offsets, m, neg_inv8[k], inner2[k])
-                # den_in >= 1: the center is in its own ball with weight 1
-                out[k, i] = abs(num_in / den_in - num_out / den_out)
-    return out
+    lo_buf, hi_buf = range_buffers(max_ranges)
+    capacity = 1024
+    d2s = np.empty(capacity, dtype=np.float64)
+    offsets = np.empty(capacity, dtype=np.float64)
+    for i in range(start, stop):
+        px, py, pz = point(grid, i)
+        center_c = curvature[i]
+        n_ranges = ball_ranges(grid, px, py, pz, radius, lo_buf, hi_buf)
+        n_candidates = 0
+        for t in range(n_ranges):
+            n_candidates += hi_buf[t] - lo_buf[t]
+        if n_candidates > capacity:
+            capacity = 2 * n_candidates
+            d2s = np.empty(capacity, dtype=np.float64)
+            offsets = np.empty(capacity, dtype=np.float64)
+        limit = outer2[0]
+        m = 0
+        for t in range(n_ranges):
+            for j in range(lo_buf[t], hi_buf[t]):
+                d2 = squared_distance(grid, j, px, py, pz)
+                # branch-free append; G - C(v) is summed rather than G: the common
+                # offset C(v) cancels in S exactly, so a constant C gives S = 0
+                # exactly (not rounding noise that min-max normalization blows up)
+                d2s[m] = d2
+                offsets[m] = curvature[j] - center_c
+                m += 1 if d2 < limit else 0
+        for k in range(n_scales):
+            if k > 0:
+                limit = outer2[k]
+                kept = 0
+                for q in range(m):
+                    d2 = d2s[q]
+                    d2s[kept] = d2
+                    offsets[kept] = offsets[q]
+                    kept += 1 if d2 < limit else 0
+                m = kept
+            num_in, den_in, num_out, den_out = _weighted_sums(d2s, offsets, m, neg_inv8[k], inner2[k])
+            # den_in >= 1: the center is in its own ball with weight 1
+            out[k, i] = abs(num_in / den_in - num_out / den_out)
 
 
-@njit(parallel=True, cache=True, nogil=True)
-def _local_maxima_kernel(
-    sigmas, values, tolerance, radius,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    max_ranges,
-):
+@njit(cache=True, nogil=True)
+def _local_maxima_kernel(start, stop, is_max, sigmas, values, tolerance, radius, grid, max_ranges):
     # values[k, s] in sorted order; sigmas decreasing. A center stays a maximum of scale k
     # until a point within sigma_k (closed ball) exceeds it by more than the tolerance; the walk
     # over the neighbors stops as soon as it is no maximum at any scale.
-    n = xs.shape[0]
     n_scales = sigmas.shape[0]
-    is_max = np.zeros((n_scales, n), dtype=np.bool_)
     reach2 = np.empty(n_scales, dtype=np.float64)
     for k in range(n_scales):
         reach2[k] = sigmas[k] * sigmas[k]
-    n_blocks = (n + _BLOCK - 1) // _BLOCK
-    for b in prange(n_blocks):
-        lo_buf = np.empty(max_ranges, dtype=np.int64)
-        hi_buf = np.empty(max_ranges, dtype=np.int64)
-        alive = np.empty(n_scales, dtype=np.bool_)
-        ceiling = np.empty(n_scales, dtype=np.float64)
-        for i in range(b * _BLOCK, min(n, (b + 1) * _BLOCK)):
-            px = xs[i]
-            py = ys[i]
-            pz = zs[i]
-            for k in range(n_scales):
-                alive[k] = True
-                ceiling[k] = values[k, i] + tolerance
-            remaining = n_scales
-            n_ranges = candidate_ranges(
-                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-            )
-            largest = reach2[0]
-            t = 0
-            while t < n_ranges and remaining > 0:
-                j = lo_buf[t]
-                stop = hi_buf[t]
-                while j < stop and remaining > 0:
-                    dx = xs[j] - px
-                    dy = ys[j] - py
-                    dz = zs[j] - pz
-                    d2 = dx * dx + dy * dy + dz * dz
-                    if d2 <= largest:
-                        for k in range(n_scales):
-                            if d2 > reach2[k]:
-                                break
-                            if alive[k] and values[k, j] > ceiling[k]:
-                                alive[k] = False
-                                remaining -= 1
-                    j += 1
-                t += 1
-            for k in range(n_scales):
-                is_max[k, i] = alive[k]
-    return is_max
+    lo_buf, hi_buf = range_buffers(max_ranges)
+    alive = np.empty(n_scales, dtype=np.bool_)
+    ceiling = np.empty(n_scales, dtype=np.float64)
+    for i in range(start, stop):
+        px, py, pz = point(grid, i)
+        for k in range(n_scales):
+            alive[k] = True
+            ceiling[k] = values[k, i] + tolerance
+        remaining = n_scales
+        n_ranges = ball_ranges(grid, px, py, pz, radius, lo_buf, hi_buf)
+        largest = reach2[0]
+        t = 0
+        while t < n_ranges and remaining > 0:
+            j = lo_buf[t]
+            end = hi_buf[t]
+            while j < end and remaining > 0:
+                d2 = squared_distance(grid, j, px, py, pz)
+                if d2 <= largest:
+                    for k in range(n_scales):
+                        if d2 > reach2[k]:
+                            break
+                        if alive[k] and values[k, j] > ceiling[k]:
+                            alive[k] = False
+                            remaining -= 1
+                j += 1
+            t += 1
+        for k in range(n_scales):
+            is_max[k, i] = alive[k]
 
 
 # --------------------------------------------------------------------------- checks
@@ -339,10 +303,10 @@ def gaussian_difference(points, mean_curvature, sigmas, *, grid: RadiusGrid | No
     else:
         _check_grid(grid, points.shape[0], radius)
     descending = np.argsort(-sigmas, kind="stable")
-    sorted_out = _gaussian_difference_kernel(
-        np.ascontiguousarray(sigmas[descending]), np.ascontiguousarray(curvature[grid.order]), radius,
-        *grid.arrays(), grid.max_ranges(),
-    )
+    sorted_out = np.empty((sigmas.shape[0], grid.n_points), dtype=np.float64)
+    arguments = (sorted_out, np.ascontiguousarray(sigmas[descending]), np.ascontiguousarray(curvature[grid.order]),
+                 radius, grid.kernel, grid.max_ranges())
+    run_tasks(_gaussian_difference_kernel, *task_bounds(grid.n_points), arguments)
     out = np.empty((sigmas.shape[0], points.shape[0]), dtype=np.float64)
     out[np.ix_(descending, grid.order)] = sorted_out
     return out
@@ -389,10 +353,10 @@ def local_maxima(points, values, sigmas, *, tolerance: float = 0.0, grid: Radius
         _check_grid(grid, points.shape[0], radius)
     descending = np.argsort(-sigmas, kind="stable")
     sorted_vals = np.ascontiguousarray(vals[np.ix_(descending, grid.order)])
-    sorted_max = _local_maxima_kernel(
-        np.ascontiguousarray(sigmas[descending]), sorted_vals, tolerance, radius, *grid.arrays(),
-        grid.max_ranges(),
-    )
+    sorted_max = np.zeros(sorted_vals.shape, dtype=np.bool_)
+    arguments = (sorted_max, np.ascontiguousarray(sigmas[descending]), sorted_vals, tolerance, radius, grid.kernel,
+                 grid.max_ranges())
+    run_tasks(_local_maxima_kernel, *task_bounds(grid.n_points), arguments)
     out = np.empty(vals.shape, dtype=np.bool_)
     out[np.ix_(descending, grid.order)] = sorted_max
     return out

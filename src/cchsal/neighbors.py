@@ -3,9 +3,10 @@
 The CCH histogram (eq. 1), the CCH saliency (eq. 5), Lee's Gaussian averages and the
 neighbor statistics all need, for each *center* point, every *neighbor* point in the
 closed ball ``|c - q| <= r``. None of them needs the list of pairs, so nothing here stores
-it: a kernel asks :func:`candidate_ranges` for a handful of contiguous index ranges that
-hold every neighbor of one center (and a few non-neighbors), tests the exact distance
-and accumulates what it needs. Memory stays O(N).
+it: this module builds the grid (:func:`build_grid`), and a kernel asks the walk layer
+(:mod:`cchsal.walk`) for a handful of contiguous index ranges that hold every neighbor of
+one center (and a few non-neighbors), tests the exact distance and accumulates what it
+needs. Memory stays O(N).
 
 Layout. The neighbor points are binned into square *rows* of side ``h = r / 2`` in the
 (y, z) plane and sorted by (row, x). For one center, the rows whose (y, z) square comes
@@ -27,10 +28,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import MAX_COORDINATE, as_points, positive, positive_int
+from cchsal.walk import CHUNK, SLACK, Grid, ball_chunks, ball_ranges, chunk_buffers, inside_chunk, squared_distance
 
 #: Rows per radius along y and z. 2 (h = r/2) measured fastest on bunny samples: 1 visits
 #: ~1.6x more candidates, 3 spends more time on row lookups than it saves.
@@ -40,14 +42,11 @@ ROWS_PER_RADIUS = 2
 _MAX_ROWS_PER_AXIS = 1 << 20
 #: Use a dense key -> row table when it costs at most this many entries per point.
 _DENSE_TABLE_FACTOR = 4
-#: Relative slack on the pruning bounds so that rounding in the row assignment never
-#: drops a true neighbor; the exact distance test in each kernel has the last word.
-_SLACK = 1e-9
 
 
 @dataclass(frozen=True)
 class RadiusGrid:
-    """Neighbor points sorted into (y, z) rows, ready for :func:`candidate_ranges`.
+    """Neighbor points sorted into (y, z) rows, walked by :mod:`cchsal.walk`.
 
     Attributes
     ----------
@@ -55,6 +54,9 @@ class RadiusGrid:
         The ball radius the grid was built for (a grid serves any radius <= this one).
     order : (m,) int64
         ``order[s]`` is the input index of the point at sorted position ``s``.
+    kernel : cchsal.walk.Grid
+        What the kernels read, as their one argument: the fields below, which the grid
+        also gives as its own attributes (``grid.xs`` is ``grid.kernel.xs``).
     xs, ys, zs : (m,) float64
         Coordinates in sorted order (structure of arrays for contiguous loads).
     row_keys : (R,) int64
@@ -73,41 +75,25 @@ class RadiusGrid:
 
     radius: float
     order: np.ndarray
-    xs: np.ndarray
-    ys: np.ndarray
-    zs: np.ndarray
-    row_keys: np.ndarray
-    row_start: np.ndarray
-    dense_rows: np.ndarray
-    origin_y: float
-    origin_z: float
-    cell: float
-    ny: int
-    nz: int
+    kernel: Grid
+
+    def __getattr__(self, name):
+        # xs, ys, zs, row_keys, ...: the fields of the kernel's walk.Grid
+        if name in Grid._fields:
+            return getattr(self.kernel, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     @property
     def n_points(self) -> int:
         return int(self.order.shape[0])
 
-    def arrays(self):
-        """The arguments that the numba kernels take, in their order."""
-        return (
-            self.xs,
-            self.ys,
-            self.zs,
-            self.row_keys,
-            self.row_start,
-            self.dense_rows,
-            self.origin_y,
-            self.origin_z,
-            self.cell,
-            self.ny,
-            self.nz,
-        )
+    def max_chunks(self) -> int:
+        """Upper bound of the chunks that :func:`cchsal.walk.ball_chunks` returns for one center."""
+        return self.max_ranges() + self.n_points // CHUNK + 1
 
     def max_ranges(self) -> int:
-        """Upper bound of the ranges that :func:`candidate_ranges` returns for one center."""
-        span = int(np.ceil(2.0 * self.radius / self.cell * (1.0 + _SLACK))) + 2
+        """Upper bound of the ranges that :func:`cchsal.walk.ball_ranges` returns for one center."""
+        span = int(np.ceil(2.0 * self.radius / self.cell * (1.0 + SLACK))) + 2
         return span * span
 
 
@@ -346,22 +332,10 @@ def build_grid(points, radius) -> RadiusGrid:
         dense_rows[row_keys] = np.arange(len(row_keys), dtype=np.int64)
     else:
         dense_rows = np.empty(0, dtype=np.int64)
-    return RadiusGrid(
-        radius=radius,
-        order=order,
-        # column by column: points[order] on the (n, 3) array is 20x slower than 3 takes
-        xs=points[:, 0][order],
-        ys=points[:, 1][order],
-        zs=points[:, 2][order],
-        row_keys=row_keys,
-        row_start=row_start,
-        dense_rows=dense_rows,
-        origin_y=origin_y,
-        origin_z=origin_z,
-        cell=cell,
-        ny=ny,
-        nz=nz,
-    )
+    # column by column: points[order] on the (n, 3) array is 20x slower than 3 takes
+    xs, ys, zs = (points[:, axis][order] for axis in range(3))
+    kernel = Grid(xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz)
+    return RadiusGrid(radius=radius, order=order, kernel=kernel)
 
 
 def locality_order(grid: RadiusGrid, centers: np.ndarray) -> np.ndarray:
@@ -370,181 +344,17 @@ def locality_order(grid: RadiusGrid, centers: np.ndarray) -> np.ndarray:
     return _row_order(centers[:, 0], keys, grid.ny * grid.nz)
 
 
-@njit(cache=True, inline="always")
-def _lower_bound(values, lo, hi, target):
-    # first position in values[lo:hi] with values[pos] >= target
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if values[mid] < target:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
-@njit(cache=True, inline="always")
-def _upper_bound(values, lo, hi, target):
-    # first position in values[lo:hi] with values[pos] > target
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if values[mid] <= target:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo
-
-
-@njit(cache=True)
-def _find_row(key, row_keys, dense_rows):
-    if dense_rows.shape[0] > 0:
-        return dense_rows[key]
-    pos = _lower_bound(row_keys, 0, row_keys.shape[0], key)
-    if pos < row_keys.shape[0] and row_keys[pos] == key:
-        return pos
-    return -1
-
-
-@njit(cache=True, inline="always")
-def _ranges_in_rows(
-    first, own_row, own_iz, own_iy, px, py, pz, radius,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    out_lo, out_hi,
-):
-    # The one row walk behind candidate_ranges (first = 0, own_row = -1: every row in
-    # reach) and forward_candidate_ranges (only sorted positions >= first; rows before
-    # the point's own row, (own_iz, own_iy), hold none of them and are skipped without a
-    # lookup). Inlined into both, so each compiles to its own loop.
-    r2 = radius * radius
-    reach = radius * (1.0 + _SLACK) + cell * _SLACK
-    iy0 = int(np.floor((py - reach - origin_y) / cell))
-    iy1 = int(np.floor((py + reach - origin_y) / cell))
-    iz0 = int(np.floor((pz - reach - origin_z) / cell))
-    iz1 = int(np.floor((pz + reach - origin_z) / cell))
-    if iy0 < 0:
-        iy0 = 0
-    if iz0 < own_iz:
-        iz0 = own_iz
-    if iy1 > ny - 1:
-        iy1 = ny - 1
-    if iz1 > nz - 1:
-        iz1 = nz - 1
-    own_key = own_iz * ny + own_iy if own_row >= 0 else -1
-    count = 0
-    for iz in range(iz0, iz1 + 1):
-        z_lo = origin_z + iz * cell
-        dz = 0.0
-        if pz < z_lo:
-            dz = z_lo - pz
-        elif pz > z_lo + cell:
-            dz = pz - (z_lo + cell)
-        iy_first = iy0
-        if iz == own_iz and iy_first < own_iy:
-            iy_first = own_iy
-        for iy in range(iy_first, iy1 + 1):
-            y_lo = origin_y + iy * cell
-            dy = 0.0
-            if py < y_lo:
-                dy = y_lo - py
-            elif py > y_lo + cell:
-                dy = py - (y_lo + cell)
-            d2 = dy * dy + dz * dz
-            if d2 > r2 * (1.0 + 4.0 * _SLACK) + (cell * _SLACK) ** 2:
-                continue
-            key = iz * ny + iy
-            row = own_row if key == own_key else _find_row(key, row_keys, dense_rows)
-            if row < 0:
-                continue
-            rest = r2 - d2
-            half = np.sqrt(rest) if rest > 0.0 else 0.0
-            # slack covers points whose (y, z) rounds into this row from just outside it
-            half = half * (1.0 + _SLACK) + (radius + cell) * 1e-7
-            start = row_start[row]
-            stop = row_start[row + 1]
-            if start < first:
-                start = first
-            if start >= stop:
-                continue
-            lo = _lower_bound(xs, start, stop, px - half)
-            hi = _upper_bound(xs, lo, stop, px + half)
-            if hi > lo:
-                out_lo[count] = lo
-                out_hi[count] = hi
-                count += 1
-    return count
-
-
-@njit(cache=True)
-def candidate_ranges(
-    px, py, pz, radius,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    out_lo, out_hi,
-):
-    """Fill ``out_lo/out_hi`` with sorted-position ranges that hold every neighbor of p.
-
-    Returns the number of ranges. Every point ``q`` with ``|p - q| <= radius`` lies in one
-    of them; a caller still tests the exact distance.
-    """
-    return _ranges_in_rows(
-        0, -1, 0, -1, px, py, pz, radius,
-        xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz, out_lo, out_hi,
-    )
-
-
-@njit(cache=True)
-def forward_candidate_ranges(
-    position, px, py, pz, radius,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    out_lo, out_hi,
-):
-    """Like :func:`candidate_ranges` for the grid's own point at sorted ``position``, but
-    only the neighbors *after* it in the sorted order (positions > ``position``).
-
-    A self-join visits every unordered pair once this way. Points are sorted by row key,
-    so rows with a smaller key than the point's own lie wholly before it and are skipped
-    without a lookup (about half of the rows), and the ranges are clipped at
-    ``position + 1``. Returns the number of ranges.
-    """
-    own_row = _upper_bound(row_start, 0, row_start.shape[0], position) - 1
-    own_key = row_keys[own_row]
-    own_iz = own_key // ny
-    return _ranges_in_rows(
-        position + 1, own_row, own_iz, own_key - own_iz * ny, px, py, pz, radius,
-        xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz, out_lo, out_hi,
-    )
-
-
-@njit(parallel=True, cache=True, nogil=True)
-def _neighbor_counts_kernel(
-    cx, cy, cz, radius,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    max_ranges,
-):
-    n = cx.shape[0]
-    counts = np.zeros(n, dtype=np.int64)
-    r2 = radius * radius
-    block = 256
-    n_blocks = (n + block - 1) // block
-    for b in prange(n_blocks):
-        lo_buf = np.empty(max_ranges, dtype=np.int64)
-        hi_buf = np.empty(max_ranges, dtype=np.int64)
-        for i in range(b * block, min(n, (b + 1) * block)):
-            px = cx[i]
-            py = cy[i]
-            pz = cz[i]
-            n_ranges = candidate_ranges(
-                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-            )
-            c = 0
-            for t in range(n_ranges):
-                for j in range(lo_buf[t], hi_buf[t]):
-                    dx = xs[j] - px
-                    dy = ys[j] - py
-                    dz = zs[j] - pz
-                    if dx * dx + dy * dy + dz * dz <= r2:
-                        c += 1
-            counts[i] = c
-    return counts
+@njit(cache=True, nogil=True)
+def _neighbor_counts_kernel(start, stop, counts, cx, cy, cz, radius, grid, max_chunks):
+    # the grid points in the closed ball of each center start:stop
+    lo_buf, hi_buf, inside = chunk_buffers(max_chunks, np.int64)
+    for i in range(start, stop):
+        c = 0
+        for t in range(ball_chunks(grid, cx[i], cy[i], cz[i], radius, lo_buf, hi_buf)):
+            m = inside_chunk(grid, lo_buf[t], hi_buf[t], cx[i], cy[i], cz[i], radius * radius, inside)
+            for q in range(m):
+                c += inside[q]
+        counts[i] = c
 
 
 def neighbor_counts(centers, radius, neighbors=None, *, grid: RadiusGrid | None = None) -> np.ndarray:
@@ -572,10 +382,9 @@ def neighbor_counts(centers, radius, neighbors=None, *, grid: RadiusGrid | None 
         raise ValueError(f"grid was built for radius {grid.radius}; cannot serve radius {radius}")
     order = locality_order(grid, centers)
     c = centers[order]
-    counts = _neighbor_counts_kernel(
-        np.ascontiguousarray(c[:, 0]), np.ascontiguousarray(c[:, 1]), np.ascontiguousarray(c[:, 2]),
-        radius, *grid.arrays(), grid.max_ranges(),
-    )
+    counts = np.empty(len(c), dtype=np.int64)
+    arguments = (counts, *(np.ascontiguousarray(c[:, axis]) for axis in range(3)), radius, grid.kernel, grid.max_chunks())
+    run_tasks(_neighbor_counts_kernel, *task_bounds(len(c), TASK_CENTERS), arguments)
     out = np.empty_like(counts)
     out[order] = counts
     return out
@@ -598,11 +407,7 @@ _CALIBRATION_POINTS = 4096
 
 
 @njit(cache=True, nogil=True)
-def _kth_nearest_kernel(
-    start, stop, cx, cy, cz, k, radius,
-    xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    out,
-):
+def _kth_nearest_kernel(start, stop, cx, cy, cz, k, radius, grid, out):
     # Squared distance to the k-th nearest grid point of every center: the k smallest |d|^2
     # within the ball of `radius` kept in an insertion-sorted buffer; a ball with fewer
     # than k points is searched again at twice the radius (the grid serves any radius),
@@ -610,6 +415,7 @@ def _kth_nearest_kernel(
     # radius, and the center gets -1 (the caller asks a tree). |d|^2 is summed as scipy's
     # cKDTree sums it, (dx^2 + dy^2) + dz^2, so the distances agree with cKDTree's to the
     # bit.
+    cell = grid.cell
     best = np.empty(k)
     capacity = 64
     lo_buf = np.empty(capacity, dtype=np.int64)
@@ -618,24 +424,18 @@ def _kth_nearest_kernel(
         px, py, pz = cx[i], cy[i], cz[i]
         r = radius
         while True:
-            span = int(np.ceil(2.0 * r / cell * (1.0 + _SLACK))) + 3
+            span = int(np.ceil(2.0 * r / cell * (1.0 + SLACK))) + 3
             if span * span > capacity:
                 capacity = span * span
                 lo_buf = np.empty(capacity, dtype=np.int64)
                 hi_buf = np.empty(capacity, dtype=np.int64)
-            n_ranges = candidate_ranges(
-                px, py, pz, r, xs, ys, zs, row_keys, row_start, dense_rows,
-                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-            )
+            n_ranges = ball_ranges(grid, px, py, pz, r, lo_buf, hi_buf)
             r2 = r * r
             found = 0
             for t in range(n_ranges):
                 # unsigned positions: no negative-index wraparound on the loads
                 for j in range(np.uint64(lo_buf[t]), np.uint64(hi_buf[t])):
-                    dx = xs[j] - px
-                    dy = ys[j] - py
-                    dz = zs[j] - pz
-                    d2 = dx * dx + dy * dy + dz * dz
+                    d2 = squared_distance(grid, j, px, py, pz)
                     if d2 > r2:
                         continue
                     if found < k:
@@ -662,7 +462,7 @@ def _kth_nearest_squared(centers, grid, k, radius):
     # centers in grid order: neighboring centers share rows (cache)
     order = locality_order(grid, centers)
     squared = np.empty(len(centers))
-    arguments = (*(centers[:, axis][order] for axis in range(3)), k, radius, *grid.arrays(), squared)
+    arguments = (*(centers[:, axis][order] for axis in range(3)), k, radius, grid.kernel, squared)
     run_tasks(_kth_nearest_kernel, *task_bounds(len(centers), TASK_CENTERS), arguments)
     out = np.empty_like(squared)
     out[order] = squared

@@ -48,50 +48,42 @@ from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values
 from cchsal.cch import quantize, self_histogram
 from cchsal.defaults import CLIP_PERCENTILES, SPREAD_FRACTION
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, check_radius, forward_candidate_ranges
+from cchsal.neighbors import RadiusGrid, build_grid, check_radius
 from cchsal.settings import CCHSettings, settings_or_options
 from cchsal.smooth import center_positions, count_bound_of, fixed_point_bits, gaussian_smooth
+from cchsal.walk import ball_chunks, chunk_buffers, forward_chunks, inside_chunk, point
 
 __all__ = ["cooccurrence_sum", "pair_information", "regional_cch_saliency"]
 
 
-#: Candidates per chunk of the two-step inner loop (the buffers stay in L1).
-_CHUNK = 512
-
-
-@njit(cache=True)
-def _sum_both_ends(
-    row, column, symmetric, side_sum, side_count, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, sorted_bins
+@njit(cache=True, nogil=True)
+def _table_sum_forward_kernel(
+    start, stop, side_sum, side_count, sums, counts, table, transposed, symmetric, sorted_bins, radius, grid, max_chunks,
 ):
-    # One center against the points after it: the pair's term row[b_j] = W[b_i, b_j] goes
-    # to the center (returned), column[b_j] = W[b_j, b_i] to the neighbor (side arrays).
-    # Two steps per chunk, as in cchsal.cch: the distance tests into a 0/1 buffer (a loop
-    # that vectorizes), then the gathers and the sums, branch-free
-    total = 0
-    count = 0
-    for t in range(n_ranges):
-        start = lo_buf[t]
-        stop = hi_buf[t]
-        while start < stop:
-            m = min(stop - start, _CHUNK)
-            x = xs[start:start + m]
-            y = ys[start:start + m]
-            z = zs[start:start + m]
+    # Integer sums of the fixed-point table over the closed ball of the grid's points at
+    # sorted positions start:stop, and the balls' sizes: each unordered pair once (the
+    # points after the center), credited to both ends: the pair's term row[b_j] =
+    # W[b_i, b_j] to the center, column[b_j] = W[b_j, b_i] to the neighbor, in this
+    # worker's side arrays. Per chunk (cchsal.walk.inside_chunk) the 0/1s into the counts
+    # in a loop of their own (contiguous, it vectorizes), then the gathers; the bins index
+    # the table unsigned (no negative-index wraparound): 0.88x at 300k points, one thread.
+    # Integer sums: the same integers whatever the tasks and threads.
+    lo_buf, hi_buf, inside = chunk_buffers(max_chunks, np.int64)
+    for i in range(start, stop):
+        px, py, pz = point(grid, i)
+        row = table[sorted_bins[i]]
+        column = transposed[sorted_bins[i]]
+        total = row[sorted_bins[i]]  # the center is in its own closed ball
+        count = 1
+        for t in range(forward_chunks(grid, i, radius, lo_buf, hi_buf)):
+            first, end = lo_buf[t], hi_buf[t]
+            m = inside_chunk(grid, first, end, px, py, pz, radius * radius, inside)
+            sc = side_count[first:end]
             for q in range(m):
-                dx = x[q] - px
-                dy = y[q] - py
-                dz = z[q] - pz
-                inside[q] = dx * dx + dy * dy + dz * dz <= r2
-            # the 0/1s into the center's count and the side counts in a loop of their own
-            # (contiguous, it vectorizes), then the gathers; the bins index the table
-            # unsigned (no negative-index wraparound): 0.88x at 300k points, one thread
-            sc = side_count[start:start + m]
-            for q in range(m):
-                e = inside[q]
-                count += e
-                sc[q] += e
-            b = sorted_bins[start:start + m]
-            ss = side_sum[start:start + m]
+                count += inside[q]
+                sc[q] += inside[q]
+            b = sorted_bins[first:end]
+            ss = side_sum[first:end]
             if symmetric:  # W[b_i, b_j] = W[b_j, b_i]: one gather
                 for q in range(m):
                     v = row[np.uint32(b[q])] * inside[q]
@@ -99,83 +91,32 @@ def _sum_both_ends(
                     ss[q] += v
             else:
                 for q in range(m):
-                    e = inside[q]
-                    u = np.uint32(b[q])
-                    total += row[u] * e
-                    ss[q] += column[u] * e
-            start += m
-    return total, count
-
-
-@njit(cache=True)
-def _sum_one_end(row, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, sorted_bins):
-    # One center against its whole ball (``centers=``), in the same two steps per chunk
-    total = 0
-    count = 0
-    for t in range(n_ranges):
-        start = lo_buf[t]
-        stop = hi_buf[t]
-        while start < stop:
-            m = min(stop - start, _CHUNK)
-            x = xs[start:start + m]
-            y = ys[start:start + m]
-            z = zs[start:start + m]
-            for q in range(m):
-                dx = x[q] - px
-                dy = y[q] - py
-                dz = z[q] - pz
-                inside[q] = dx * dx + dy * dy + dz * dz <= r2
-            b = sorted_bins[start:start + m]
-            for q in range(m):
-                e = inside[q]
-                total += row[np.uint32(b[q])] * e
-                count += e
-            start += m
-    return total, count
+                    total += row[np.uint32(b[q])] * inside[q]
+                    ss[q] += column[np.uint32(b[q])] * inside[q]
+        sums[i] = total
+        counts[i] = count
+    return 0
 
 
 @njit(cache=True, nogil=True)
-def _table_sum_kernel(
-    start, stop, side_sum, side_count, sums, counts, positions, forward, table, transposed, symmetric,
-    sorted_bins, radius, xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz,
-    max_ranges,
-):
-    # Integer sums of the fixed-point table over the closed ball of the centers at
-    # positions[start:stop], and the balls' sizes. ``forward`` (positions = every sorted
-    # position): each unordered pair once, credited to both ends, the far end's share in
-    # this worker's side arrays; else each center walks its whole ball. Integer sums: the
-    # same integers either way, whatever the tasks and threads (cchsal._threads).
-    r2 = radius * radius
-    lo_buf = np.empty(max_ranges, dtype=np.int64)
-    hi_buf = np.empty(max_ranges, dtype=np.int64)
-    inside = np.empty(_CHUNK, dtype=np.int64)
+def _table_sum_centers_kernel(start, stop, sums, counts, positions, table, sorted_bins, radius, grid, max_chunks):
+    # The centers at positions[start:stop] (``centers=``), each against its whole ball,
+    # chunk by chunk: the integers of the forward walk
+    lo_buf, hi_buf, inside = chunk_buffers(max_chunks, np.int64)
     for c in range(start, stop):
         i = positions[c]
-        px = xs[i]
-        py = ys[i]
-        pz = zs[i]
-        own = sorted_bins[i]
-        row = table[own]
-        if forward:
-            n_ranges = forward_candidate_ranges(
-                i, px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-            )
-            total, count = _sum_both_ends(
-                row, transposed[own], symmetric, side_sum, side_count, inside, lo_buf, hi_buf, n_ranges,
-                xs, ys, zs, px, py, pz, r2, sorted_bins,
-            )
-            # the center is in its own closed ball
-            sums[c] = total + row[own]
-            counts[c] = count + 1
-        else:
-            n_ranges = candidate_ranges(
-                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-            )
-            total, count = _sum_one_end(row, inside, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, sorted_bins)
-            sums[c] = total
-            counts[c] = count
+        row = table[sorted_bins[i]]
+        px, py, pz = point(grid, i)
+        total = 0
+        count = 0
+        for t in range(ball_chunks(grid, px, py, pz, radius, lo_buf, hi_buf)):
+            m = inside_chunk(grid, lo_buf[t], hi_buf[t], px, py, pz, radius * radius, inside)
+            b = sorted_bins[lo_buf[t]:hi_buf[t]]
+            for q in range(m):
+                total += row[np.uint32(b[q])] * inside[q]
+                count += inside[q]
+        sums[c] = total
+        counts[c] = count
     return 0
 
 
@@ -273,22 +214,23 @@ def cooccurrence_sum(
     fixed = np.rint(np.ldexp(table, bits)).astype(np.int64)
     transposed = np.ascontiguousarray(fixed.T)
     positions, rows = center_positions(grid, centers)
-    forward = centers is None
     c_n = positions.shape[0]
     sums = np.empty(c_n, dtype=np.int64)
     counts = np.empty(c_n, dtype=np.int64)
     bounds, workers = task_bounds(c_n)
-    # the far ends' shares, one row per worker (forward walk only)
-    side_sum = np.zeros((workers, n if forward else 0), dtype=np.int64)
-    side_count = np.zeros_like(side_sum)
-    arguments = (
-        sums, counts, positions, forward, fixed, transposed, bool(np.array_equal(fixed, transposed)),
-        np.ascontiguousarray(bins[grid.order], dtype=np.int32), radius, *grid.arrays(), grid.max_ranges(),
-    )
-    run_tasks(_table_sum_kernel, bounds, workers, arguments, per_worker=(side_sum, side_count))
-    if forward:
+    sorted_bins = np.ascontiguousarray(bins[grid.order], dtype=np.int32)
+    if centers is None:
+        # the far ends' shares, one row per worker
+        side_sum = np.zeros((workers, n), dtype=np.int64)
+        side_count = np.zeros_like(side_sum)
+        arguments = (sums, counts, fixed, transposed, bool(np.array_equal(fixed, transposed)), sorted_bins, radius,
+                     grid.kernel, grid.max_chunks())
+        run_tasks(_table_sum_forward_kernel, bounds, workers, arguments, per_worker=(side_sum, side_count))
         sums += side_sum.sum(axis=0)
         counts += side_count.sum(axis=0)
+    else:
+        arguments = (sums, counts, positions, fixed, sorted_bins, radius, grid.kernel, grid.max_chunks())
+        run_tasks(_table_sum_centers_kernel, bounds, workers, arguments)
     values = np.ldexp(sums.astype(np.float64), -bits)
     if mean:
         # every count >= 1: the center is in its own closed ball

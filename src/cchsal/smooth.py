@@ -21,14 +21,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from llvmlite import ir
-from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+from numba import njit
 
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values, positive
-from cchsal.neighbors import RadiusGrid, build_grid, candidate_ranges, forward_candidate_ranges
+from cchsal.neighbors import RadiusGrid, build_grid
+from cchsal.walk import ball_chunks, chunk_buffers, forward_chunks, point, weights_chunk
 
 __all__ = ["SMOOTH_CUTOFF", "center_positions", "count_bound_of", "fixed_point_bits", "gaussian_smooth"]
 
@@ -36,58 +34,6 @@ __all__ = ["SMOOTH_CUTOFF", "center_positions", "count_bound_of", "fixed_point_b
 #: exp(-2) = 0.135, so the ball keeps the bulk of the Gaussian at a quarter of the pairs
 #: a 4-sigma ball would visit.
 SMOOTH_CUTOFF = 2.0
-
-
-#: exp(y) - 1 = y q(y) on [-1/4, 0] with q the degree-7 polynomial of these coefficients (a
-#: near-minimax least-squares fit at 400 Chebyshev nodes, in long double, of the relative
-#: error): exp(x) = (1 + y q(y)) ** 8 with y = x / 8 covers [-2, 0], every weight of a ball
-#: of 2 sigma (SMOOTH_CUTOFF) within 1.9e-15 of the exact exp, relative (the Taylor
-#: polynomial of degree 11 of 97e8fbe: 2.5e-15), and is exactly 1 at x = 0.
-_EXP_FIT = (
-    0.9999999999999641, 0.499999999995494, 0.16666666647128514, 0.04166666254411418,
-    0.008333284978031685, 0.0013885568044851102, 0.00019708139840969685, 2.1896081218521734e-05,
-)
-#: The coefficients of x**k, k = 1..8, of 1 + y q(y): times 8**-k (exact, powers of two), so
-#: that the polynomial is evaluated at x itself without the division.
-(_E1, _E2, _E3, _E4, _E5, _E6, _E7, _E8) = (c * 0.125 ** (k + 1) for k, c in enumerate(_EXP_FIT))
-
-
-@intrinsic
-def _fma(typing_context, a, b, c):
-    # a * b + c rounded once (LLVM's llvm.fma: one vfmadd per lane): the same IEEE result in
-    # a SIMD lane and in the scalar tail of a loop, so a pair's weight does not depend on
-    # where a kernel computes it
-    signature = types.float64(types.float64, types.float64, types.float64)
-
-    def codegen(context, builder, sig, arguments):
-        double = ir.DoubleType()
-        function = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(double, [double, double, double]), "llvm.fma.f64"
-        )
-        return builder.call(function, arguments)
-
-    return signature, codegen
-
-
-@njit(cache=True, inline="always")
-def _exp_small(x):
-    # exp(x) for x in [-2, 0] without a call into libm, so that the loops below vectorize:
-    # Horner in fused multiply-adds, 8 of them, then three squarings (the Taylor polynomial
-    # of degree 11 in separate products and sums of 97e8fbe took 25 operations; the
-    # smoothing walk is 0.71x at 300k points, one thread). Finite for any x <= 0 (+inf far
-    # below -2, where the caller's ball test gives the weight 0 anyway)
-    p = _E8
-    p = _fma(p, x, _E7)
-    p = _fma(p, x, _E6)
-    p = _fma(p, x, _E5)
-    p = _fma(p, x, _E4)
-    p = _fma(p, x, _E3)
-    p = _fma(p, x, _E2)
-    p = _fma(p, x, _E1)
-    p = _fma(p, x, 1.0)
-    p = p * p
-    p = p * p
-    return p * p
 
 
 #: Highest fixed-point exponent: 2**1000 and 2**-1000 are both normal doubles.
@@ -139,132 +85,59 @@ def fixed_point_bits(value_bound, count_bound) -> int:
     return min(_MAX_BITS, 61 - count_bits - exponent)
 
 
-@njit(cache=True, inline="always")
-def _weight(d2, neg_inv2, r2, polynomial):
-    # ``polynomial`` (cutoff <= 2 and a finite -1 / (2 sigma^2)): every exponent inside the
-    # ball is in [-2, 0], where _exp_small is exact to rounding; outside it the weight is 0
-    # whatever the polynomial gives there (branch-free, so the loops vectorize). Else
-    # numpy's exp, with d2 = 0 giving weight 1 even when sigma^2 underflows (neg_inv2 = -inf)
-    if polynomial:
-        w = _exp_small(d2 * neg_inv2)
-    else:
-        w = np.exp(d2 * neg_inv2 if d2 > 0.0 else 0.0)
-    return w if d2 <= r2 else 0.0
-
-
-#: Candidates per chunk of the two-step inner loop (the weight buffer stays in L1).
-_CHUNK = 512
-
-
-@njit(cache=True)
-def _smooth_both_ends(
-    scaled, own_scaled, weight_scale, side_num, side_den, weights, lo_buf, hi_buf, n_ranges,
-    xs, ys, zs, px, py, pz, r2, neg_inv2, polynomial,
+@njit(cache=True, nogil=True)
+def _smooth_forward_kernel(
+    start, stop, side_num, side_den, num, den, neg_inv2, radius, scaled, weight_scale, polynomial, grid, max_chunks,
 ):
-    # One center against the points after it: each pair's fixed-point terms go to the
-    # center (returned) and to the neighbor (side_num, side_den). Two steps per chunk: the
-    # weights into a buffer, then the rounding and the sums (both loops vectorize). No
-    # fastmath: every term is rounded from the same IEEE operations whichever end, lane or
-    # walk computes it.
-    num = 0
-    den = 0
-    for t in range(n_ranges):
-        start = lo_buf[t]
-        stop = hi_buf[t]
-        while start < stop:
-            m = min(stop - start, _CHUNK)
-            x = xs[start:start + m]
-            y = ys[start:start + m]
-            z = zs[start:start + m]
+    # Fixed-point sums over every neighbor after the center in the grid's order, for the
+    # centers at sorted positions start:stop: num = sum round(w x scaled[j]), den = sum
+    # round(w x weight_scale). Each unordered pair once, credited to both ends, the far
+    # end's terms in this worker's side arrays. Two steps per chunk: the weights into a
+    # buffer (walk.weights_chunk), then the rounding and the sums (both loops vectorize).
+    # No fastmath: every term is rounded from the same IEEE operations whichever end,
+    # lane or walk computes it; integer sums, so the same integers whatever the tasks and
+    # threads.
+    lo_buf, hi_buf, weights = chunk_buffers(max_chunks, np.float64)
+    for i in range(start, stop):
+        px, py, pz = point(grid, i)
+        a = 0
+        d = 0
+        for t in range(forward_chunks(grid, i, radius, lo_buf, hi_buf)):
+            first, end = lo_buf[t], hi_buf[t]
+            m = weights_chunk(grid, first, end, px, py, pz, radius * radius, neg_inv2, polynomial, weights)
+            v = scaled[first:end]
+            sn = side_num[first:end]
+            sd = side_den[first:end]
             for q in range(m):
-                dx = x[q] - px
-                dy = y[q] - py
-                dz = z[q] - pz
-                weights[q] = _weight(dx * dx + dy * dy + dz * dz, neg_inv2, r2, polynomial)
-            v = scaled[start:start + m]
-            sn = side_num[start:start + m]
-            sd = side_den[start:start + m]
-            for q in range(m):
-                w = weights[q]
-                d = np.int64(np.rint(w * weight_scale))
-                num += np.int64(np.rint(w * v[q]))
-                den += d
-                sn[q] += np.int64(np.rint(w * own_scaled))
-                sd[q] += d
-            start += m
-    return num, den
-
-
-@njit(cache=True)
-def _smooth_one_end(
-    scaled, weight_scale, weights, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, neg_inv2, polynomial,
-):
-    # One center against its whole ball (``centers=``), in the same two steps per chunk
-    num = 0
-    den = 0
-    for t in range(n_ranges):
-        start = lo_buf[t]
-        stop = hi_buf[t]
-        while start < stop:
-            m = min(stop - start, _CHUNK)
-            x = xs[start:start + m]
-            y = ys[start:start + m]
-            z = zs[start:start + m]
-            for q in range(m):
-                dx = x[q] - px
-                dy = y[q] - py
-                dz = z[q] - pz
-                weights[q] = _weight(dx * dx + dy * dy + dz * dz, neg_inv2, r2, polynomial)
-            v = scaled[start:start + m]
-            for q in range(m):
-                w = weights[q]
-                num += np.int64(np.rint(w * v[q]))
-                den += np.int64(np.rint(w * weight_scale))
-            start += m
-    return num, den
+                e = np.int64(np.rint(weights[q] * weight_scale))
+                a += np.int64(np.rint(weights[q] * v[q]))
+                d += e
+                sn[q] += np.int64(np.rint(weights[q] * scaled[i]))
+                sd[q] += e
+        num[i] = a
+        den[i] = d
+    return 0
 
 
 @njit(cache=True, nogil=True)
-def _smooth_kernel(
-    start, stop, side_num, side_den, num, den, positions, forward, neg_inv2, radius, scaled, weight_scale,
-    polynomial, xs, ys, zs, row_keys, row_start, dense_rows, origin_y, origin_z, cell, ny, nz, max_ranges,
+def _smooth_centers_kernel(
+    start, stop, num, den, positions, neg_inv2, radius, scaled, weight_scale, polynomial, grid, max_chunks,
 ):
-    # Fixed-point sums over every neighbor but the center itself, for the centers at
-    # positions[start:stop]: num = sum round(w x scaled[j]), den = sum round(w x
-    # weight_scale). ``forward`` (positions = every sorted position): each unordered pair
-    # once, credited to both ends, the far end's terms in this worker's side arrays; else
-    # each center walks its whole ball and its own terms (w = 1) are taken out again.
-    # Integer sums, so both give the same integers whatever the tasks and threads.
-    own_den = np.int64(np.rint(weight_scale))
-    r2 = radius * radius
-    lo_buf = np.empty(max_ranges, dtype=np.int64)
-    hi_buf = np.empty(max_ranges, dtype=np.int64)
-    weights = np.empty(_CHUNK, dtype=np.float64)
+    # The centers at positions[start:stop] (``centers=``) each against its whole ball, in
+    # the same two steps per chunk; their own terms (w = 1) are taken out again, so the
+    # integers are those of the forward walk
+    lo_buf, hi_buf, weights = chunk_buffers(max_chunks, np.float64)
     for c in range(start, stop):
         i = positions[c]
-        px = xs[i]
-        py = ys[i]
-        pz = zs[i]
-        if forward:
-            n_ranges = forward_candidate_ranges(
-                i, px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-            )
-            a, d = _smooth_both_ends(
-                scaled, scaled[i], weight_scale, side_num, side_den, weights, lo_buf, hi_buf,
-                n_ranges, xs, ys, zs, px, py, pz, r2, neg_inv2, polynomial,
-            )
-        else:
-            n_ranges = candidate_ranges(
-                px, py, pz, radius, xs, ys, zs, row_keys, row_start, dense_rows,
-                origin_y, origin_z, cell, ny, nz, lo_buf, hi_buf,
-            )
-            a, d = _smooth_one_end(
-                scaled, weight_scale, weights, lo_buf, hi_buf, n_ranges, xs, ys, zs, px, py, pz, r2, neg_inv2,
-                polynomial,
-            )
-            a -= np.int64(np.rint(scaled[i]))
-            d -= own_den
+        px, py, pz = point(grid, i)
+        a = -np.int64(np.rint(scaled[i]))
+        d = -np.int64(np.rint(weight_scale))
+        for t in range(ball_chunks(grid, px, py, pz, radius, lo_buf, hi_buf)):
+            m = weights_chunk(grid, lo_buf[t], hi_buf[t], px, py, pz, radius * radius, neg_inv2, polynomial, weights)
+            v = scaled[lo_buf[t]:hi_buf[t]]
+            for q in range(m):
+                a += np.int64(np.rint(weights[q] * v[q]))
+                d += np.int64(np.rint(weights[q] * weight_scale))
         num[c] = a
         den[c] = d
     return 0
@@ -416,22 +289,21 @@ def gaussian_smooth(
     neg_inv2 = -0.5 / (sigma * sigma) if sigma * sigma > 0.0 else -np.inf
     positions, rows = center_positions(grid, centers)
     sorted_values = np.ascontiguousarray(values[grid.order])
-    forward = centers is None
     c_n = positions.shape[0]
     num = np.empty(c_n, dtype=np.int64)
     den = np.empty(c_n, dtype=np.int64)
     bounds, workers = task_bounds(c_n)
-    # the far ends' terms, one row per worker (forward walk only)
-    side_num = np.zeros((workers, n if forward else 0), dtype=np.int64)
-    side_den = np.zeros_like(side_num)
-    arguments = (
-        num, den, positions, forward, neg_inv2, radius, np.ldexp(sorted_values, value_bits),
-        math.ldexp(1.0, weight_bits), bool(float(cutoff) <= SMOOTH_CUTOFF and np.isfinite(neg_inv2)), *grid.arrays(), grid.max_ranges(),
-    )
-    run_tasks(_smooth_kernel, bounds, workers, arguments, per_worker=(side_num, side_den))
-    if forward:
+    weighting = (neg_inv2, radius, np.ldexp(sorted_values, value_bits), math.ldexp(1.0, weight_bits),
+                 bool(float(cutoff) <= SMOOTH_CUTOFF and np.isfinite(neg_inv2)), grid.kernel, grid.max_chunks())
+    if centers is None:
+        # the far ends' terms, one row per worker
+        side_num = np.zeros((workers, n), dtype=np.int64)
+        side_den = np.zeros_like(side_num)
+        run_tasks(_smooth_forward_kernel, bounds, workers, (num, den, *weighting), per_worker=(side_num, side_den))
         num += side_num.sum(axis=0)
         den += side_den.sum(axis=0)
+    else:
+        run_tasks(_smooth_centers_kernel, bounds, workers, (num, den, positions, *weighting))
     smoothed = (sorted_values[positions] + np.ldexp(num.astype(np.float64), -value_bits)) / (
         1.0 + np.ldexp(den.astype(np.float64), -weight_bits)
     )

@@ -15,6 +15,7 @@ module                      commands
 ``cli.evaluate``            ``evaluate``
 ``cli.experiment``          ``experiment registration|simplification|methods``,
                             ``reproduce``
+``cli.compile``             ``compile`` (numba's cache filled ahead)
 ``cli.common``              what they share: progress (:class:`UI`), reading,
                             output checks, the saliency options, :func:`about`
 ==========================  ======================================================
@@ -36,7 +37,7 @@ import warnings
 
 from cchsal._signals import exit_code as signal_exit_code
 from cchsal._signals import terminate_like_interrupt
-from cchsal.cli import evaluate, experiment, keypoints, render, saliency, simplify
+from cchsal.cli import compile, evaluate, experiment, keypoints, render, saliency, simplify
 from cchsal.cli.common import EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, UI, Blame, Parser
 from cchsal.errors import InputError, LeftoverWarning
 
@@ -46,7 +47,7 @@ __all__ = ["COMMANDS", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT_OK", "UI", "build_pa
 COMMANDS = [
     saliency.add_saliency, saliency.add_info, saliency.add_demo, saliency.add_sample, simplify.add_simplify,
     simplify.add_metro, keypoints.add_keypoints, keypoints.add_register, render.add_render, evaluate.add_evaluate,
-    experiment.add_experiment, experiment.add_reproduce,
+    experiment.add_experiment, experiment.add_reproduce, compile.add_compile,
 ]  # fmt: skip
 
 

@@ -433,7 +433,7 @@ def compute(surface, args, ui: UI):
     # the numba-heavy methods; the others compile little or nothing and say nothing
     stages = {"cch": (cch, regional, smooth), "cch-paper": (cch,), "lee": (lee,)}.get(args.method)
     if stages is not None and ui.interactive and jit.first_run(curvature, *stages):
-        ui.note("compiling kernels (first run only)…")
+        ui.note("compiling kernels (first run only)… `cchsal compile` does it ahead, e.g. in a container image")
     options = method_options(args)
     if not surface.is_mesh and args.curvature in MESH_CURVATURES:
         raise InputError(f"{surface.path}: --curvature {args.curvature} needs a triangle mesh and this is a point cloud; "

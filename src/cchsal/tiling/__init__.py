@@ -43,7 +43,8 @@ from cchsal.tiling.engine import TILED_METHODS, TiledResult, tiled_cch, tiled_cc
 from cchsal.tiling.executors import check_scheduler, local_cluster
 from cchsal.tiling.files import OUTPUT_SUFFIXES, saliency_file
 from cchsal.tiling.layout import TILE_TARGET_POINTS
-from cchsal.tiling.selection import exact_percentiles, quantize_with_bounds
+from cchsal.cch import quantize_with_bounds
+from cchsal.tiling.selection import exact_percentiles
 from cchsal.tiling.sources import CHUNK_POINTS, PointSource, bounding_box, open_source
 from cchsal.tiling.tasks import tile_histogram, tile_saliency, tile_saliency_sums
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from cchsal._leftovers import remove_stale_tile_folders, write_owner
 from cchsal._validate import one_of, positive_int
-from cchsal.cch import histogram_totals, saliency_from_sums
+from cchsal.cch import histogram_totals, kept_counts, saliency_from_sums
 from cchsal.curvature import MIN_BALL_POINTS, MIN_FIT_POINTS, spacing_sampling
 from cchsal.defaults import CLIP_PERCENTILES, SPREAD_FRACTION
 from cchsal.regional import pair_information
@@ -50,7 +50,6 @@ from cchsal.tiling.executors import DaskExecutor, StartingExecutor
 from cchsal.tiling.layout import MARGIN, SPLITS, pair_weights, plan_layout
 from cchsal.tiling.selection import ValueReader, chunk_ranges, percentiles_by_selection
 from cchsal.tiling.sources import CHUNK_POINTS, CurvatureValues, open_source
-from cchsal.tiling.cross import kept_counts
 from cchsal.tiling.tasks import (
     TileCurvature,
     TileTask,

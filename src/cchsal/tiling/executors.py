@@ -25,13 +25,13 @@ import numpy as np
 
 import cchsal._optional as extras
 from cchsal._validate import positive_int
-from cchsal.cch import partial_histogram, self_histogram, self_saliency_sums
+from cchsal.cch import kept_counts, partial_histogram, self_histogram, self_saliency_sums
 from cchsal.curvature import gaussian_curvature
 from cchsal.errors import InputError
 from cchsal.neighbors import build_grid, neighbor_counts
 from cchsal.regional import cooccurrence_sum
 from cchsal.smooth import gaussian_smooth
-from cchsal.tiling.cross import cross_saliency_sums, kept_counts
+from cchsal.tiling.cross import cross_saliency_sums
 
 #: Partial histograms summed per reduction task (each holds fan-in + 1 k x k arrays).
 _REDUCE_FANIN = 4

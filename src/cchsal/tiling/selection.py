@@ -2,8 +2,8 @@
 
 The ``"clipped"`` quantization needs two percentiles of the whole cloud's curvature;
 :func:`exact_percentiles` finds them bit-identical to ``np.percentile`` by a streaming
-radix selection, and :func:`quantize_with_bounds` bins any chunk with that global range
-exactly as :func:`cchsal.cch.quantize` bins the whole array.
+radix selection, and :func:`cchsal.cch.quantize_with_bounds` bins any chunk with that global
+range exactly as :func:`cchsal.cch.quantize` bins the whole array.
 """
 
 from __future__ import annotations
@@ -20,32 +20,6 @@ from cchsal.tiling.sources import CHUNK_POINTS
 #: are collected and selected in memory.
 _SELECT_BUCKETS = 1 << 16
 _SELECT_COLLECT = 1 << 20
-
-
-def quantize_with_bounds(curvature, bins: int, lo: float, hi: float) -> np.ndarray:
-    """Bins of :func:`cchsal.cch.quantize` for a range ``[lo, hi]`` found elsewhere.
-
-    ``b = clip(floor((g - lo) / (hi - lo) * k), 0, k - 1)``, all zeros when ``hi <= lo``:
-    the same floating-point operations as :func:`cchsal.cch.quantize`, so a chunk of a
-    cloud gets the bins the whole cloud gets.
-
-    Parameters
-    ----------
-    curvature : (m,) float
-    bins : int
-    lo, hi : float
-        The global minimum and maximum (``"uniform"``) or clip percentiles (``"clipped"``).
-
-    Returns
-    -------
-    point_bins : (m,) int64
-    """
-    g = np.asarray(curvature, dtype=np.float64)
-    lo, hi = float(lo), float(hi)
-    if not hi > lo:
-        return np.zeros(g.shape[0], dtype=np.int64)
-    scaled = np.floor((g - lo) / (hi - lo) * bins)
-    return np.clip(scaled, 0, bins - 1).astype(np.int64)
 
 
 def _numpy_linear_percentile(n, percentiles, order_statistic):

@@ -29,6 +29,7 @@ from cchsal.cch import (
     histogram_totals,
     partial_histogram,
     partial_saliency_sums,
+    quantize_with_bounds,
     saliency_from_sums,
     self_histogram,
     self_saliency_sums,
@@ -37,10 +38,9 @@ from cchsal.neighbors import build_grid
 from cchsal.settings import CCHSettings
 from cchsal.regional import cooccurrence_sum
 from cchsal.smooth import gaussian_smooth
-from cchsal.tiling.cross import cross_histogram, cross_saliency_sums, kept_counts
+from cchsal.tiling.cross import cross_histogram, cross_saliency_sums
 from cchsal.tiling.executors import set_threads
 from cchsal.tiling.layout import MARGIN, gap_to_outside
-from cchsal.tiling.selection import quantize_with_bounds
 
 
 def tile_paths(work, tile: int) -> dict:
@@ -300,7 +300,7 @@ def tile_saliency_sums(core, core_bins, halo, halo_bins, radius, histogram, *, b
         As in :func:`tile_saliency`; ``halo`` the upper halo (the points of the tiles
         with a higher number within ``radius`` of the core).
     kept : (k, k) int64, optional
-        :func:`cchsal.tiling.cross.kept_counts` of ``histogram``, to reuse.
+        :func:`cchsal.cch.kept_counts` of ``histogram``, to reuse.
 
     Returns
     -------
