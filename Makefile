@@ -35,4 +35,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/bench_cch.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache report docs/_build docs/auto_examples docs/api docs/sg_execution_times.rst
+	rm -rf $(VENV) .pytest_cache report docs/_build docs/auto_examples docs/api docs/benchmarks/generated docs/sg_execution_times.rst

@@ -174,6 +174,46 @@ def package_exports() -> dict[str, dict[str, list[str]]]:
 
 write_api_index()  # before autosummary reads the sources
 
+# --- benchmark figures -----------------------------------------------------------------------
+#: The paper's Table 1 (seconds at 10k-60k triangles), beside cchsal's measurement.
+PAPER_TABLE1 = {"faces": [10_000, 20_000, 30_000, 40_000, 50_000, 60_000],
+                "cch": [4.38, 7.23, 11.02, 15.03, 19.43, 24.39],
+                "lee": [5.88, 9.59, 16.71, 201.53, 1450.91, 13824.85]}  # fmt: skip
+
+
+def write_benchmark_figures() -> None:
+    """docs/benchmarks/generated/table1.png from the measurement log's raw numbers."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = HERE / "benchmarks" / "generated" / "table1.png"
+    source = ROOT / "benchmarks" / "log" / "table1.json"
+    if out.exists() and out.stat().st_mtime >= max(source.stat().st_mtime, Path(__file__).stat().st_mtime):
+        return
+    out.parent.mkdir(parents=True, exist_ok=True)
+    rows = sorted(json.loads(source.read_text())["rows"], key=lambda row: row["n_faces"])
+    faces = [row["n_faces"] for row in rows]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.loglog(faces, [row["cch_total"] for row in rows], "o-", color="tab:red", label="CCH, cchsal")
+    ax.loglog(faces, [row["lee_total"] for row in rows], "s-", color="tab:blue", label="Lee, cchsal")
+    ax.loglog(PAPER_TABLE1["faces"], PAPER_TABLE1["cch"], "o--", color="tab:red", alpha=0.5, label="CCH, the paper")
+    ax.loglog(PAPER_TABLE1["faces"], PAPER_TABLE1["lee"], "s--", color="tab:blue", alpha=0.5, label="Lee, the paper")
+    ax.set_xlabel("triangles")
+    ax.set_ylabel("seconds, curvature included")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+
+
+write_benchmark_figures()
+
+
 # --- gallery ---------------------------------------------------------------------------------
 sphinx_gallery_conf = {
     # before each script: a warning is an error, as in the test suite (docs/gallery_setup.py)
