@@ -66,7 +66,7 @@ def test_bad_radius():
 
 
 @pytest.mark.parametrize("radius", [0.03, 0.2, 0.7])
-def test_candidate_ranges_and_forward_ranges_hold_exactly_the_neighbors(radius):
+def test_ball_ranges_and_forward_ranges_hold_exactly_the_neighbors(radius):
     # the two entry points of the one row walk: all neighbors, and those after the point
     rng = np.random.default_rng(5)
     pts = np.concatenate([rng.random((300, 3)), rng.random((20, 3)) * 0.01])  # a dense clump
