@@ -74,14 +74,27 @@ def test_coarse_then_icp_recovers_a_large_rotation(scans):
     assert rmse < 2 * cchsal.point_spacing(moved)
 
 
+def _identity_register(first, moved, init="identity"):
+    """ICP from the identity, and whether register warned that most points missed."""
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        transform = register(first, moved, init=init).transform
+    assert all("the transform is probably wrong" in str(w.message) for w in caught)
+    return transform, bool(caught)
+
+
 def test_register_init_keypoints_and_identity(scans, ransac_in_the_basin):
     first, moved, truth = scans
     transform, _ = register(first, moved, init="keypoints")
     assert rotation_error_deg(transform, truth) < 2.0
-    # "identity" is plain ICP from where the clouds are (deterministic on one thread)
-    stuck, _ = register(first, moved, init="identity")
-    assert np.array_equal(stuck, register(first, moved).transform)
-    assert np.array_equal(stuck, register(first, moved, init=np.eye(4)).transform)
+    # "identity" is plain ICP from where the clouds are (deterministic on one thread); from
+    # 150 degrees off it may end anywhere, and register says when most points missed
+    stuck, said = _identity_register(first, moved)
+    assert np.array_equal(stuck, _identity_register(first, moved, None)[0])
+    assert np.array_equal(stuck, _identity_register(first, moved, np.eye(4))[0])
+    assert said == (rotation_error_deg(stuck, truth) > 20.0) or 2.0 < rotation_error_deg(stuck, truth) <= 20.0
     with pytest.raises(ValueError, match="init must be one of 'identity', 'keypoints'"):
         register(first, moved, init="ransac")
 
@@ -110,9 +123,12 @@ def test_cli_register_writes_the_transform(scans, tmp_path, capsys, ransac_in_th
     transform = np.loadtxt(out)
     assert transform.shape == (4, 4) and rotation_error_deg(transform, truth) < 2.0
     assert main(["register", str(source), str(target), "--init", "identity"]) == 0
-    printed = np.array([[float(v) for v in line.split()] for line in capsys.readouterr().out.splitlines()])
+    captured = capsys.readouterr()
+    printed = np.array([[float(v) for v in line.split()] for line in captured.out.splitlines()])
     assert printed.shape == (4, 4)
-    assert np.allclose(printed, register(first, moved, init="identity").transform, rtol=0, atol=1e-12)
+    identity, said = _identity_register(first, moved)
+    assert np.allclose(printed, identity, rtol=0, atol=1e-12)
+    assert ("cchsal: warning: after registration only" in captured.err) == said
 
 
 @pytest.mark.parametrize(

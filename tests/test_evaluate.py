@@ -253,8 +253,10 @@ def test_errors():
         evaluate([1.0, 2.0, 3.0], [1.0, 2.0, 3.0], mask=[0])
     with pytest.raises(ValueError, match="NaN or infinite"):
         evaluate([1.0, np.nan], [1.0, 2.0])
-    with pytest.raises(ValueError, match="0 everywhere"):
-        kl_divergence([1.0, 2.0], [0.0, 0.0])
+    # a constant map is the uniform distribution for KLD (0 too); evaluate refuses a constant truth
+    assert kl_divergence([1.0, 2.0], [0.0, 0.0]) == kl_divergence([1.0, 2.0], [5.0, 5.0])
+    with pytest.raises(ValueError, match="ground_truth is constant"):
+        evaluate([1.0, 2.0], [0.0, 0.0])
     with pytest.raises(ValueError, match="ground_truth_points needs points"):
         evaluate([1.0, 2.0], [1.0, 2.0], ground_truth_points=[[0, 0, 0], [1, 1, 1]])
     with pytest.raises(ValueError, match="one value per point"):

@@ -347,16 +347,24 @@ def test_an_interrupt_stops_the_kernel_threads_at_the_next_task():
     from cchsal._threads import run_tasks
 
     calls = []
+    interrupted = threading.Event()
+
+    def handler(signum, frame):
+        interrupted.set()
+        raise KeyboardInterrupt
 
     def kernel(start, stop):
         calls.append(start)
+        if start == 0:  # the first task sends it: no timer that a loaded machine could delay
+            os.kill(os.getpid(), signal.SIGINT)
+        interrupted.wait(120)  # no task ends before the main thread has the interrupt
         time.sleep(0.2)
 
-    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
-    timer.start()
+    previous = signal.signal(signal.SIGINT, handler)
     try:
         with pytest.raises(KeyboardInterrupt):
             run_tasks(kernel, np.arange(41), 2, ())
     finally:
-        timer.cancel()
+        signal.signal(signal.SIGINT, previous)
+    assert interrupted.is_set()
     assert len(calls) < 20  # 40 before: the interrupt waited for all of them

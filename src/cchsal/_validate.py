@@ -146,3 +146,38 @@ def percentile_pair(value, name: str = "clip_percentiles") -> tuple:
     if not (0.0 <= p_lo < p_hi <= 100.0):
         raise ValueError(f"{name} must satisfy 0 <= lo < hi <= 100; got ({p_lo}, {p_hi})")
     return p_lo, p_hi
+
+
+def local_frame(points: np.ndarray, within=None) -> tuple[np.ndarray, np.ndarray]:
+    """``(points - origin, origin)`` with ``origin`` the center of the bounding box, in float64.
+
+    ``within`` (indices) takes the box of those points only (a mesh's referenced vertices,
+    so that a stray unreferenced vertex changes nothing).
+
+    Scans are often georeferenced (UTM: coordinates near 1e5-1e7 with millimetre detail).
+    Steps that rotate about the origin or square absolute coordinates (ICP, RANSAC, the
+    quadric error of edge collapse, k-means sums, float32 rendering) lose the detail there;
+    they run on these local coordinates and add ``origin`` back to what they return. For an
+    offset that float64 holds exactly (the same scan shifted by whole units), the local
+    coordinates are the same numbers, and so is everything computed from them.
+    """
+    box = points if within is None else points[within]
+    if len(box) == 0:
+        return points, np.zeros(3)
+    origin = 0.5 * (box.min(axis=0) + box.max(axis=0))
+    return points - origin, origin
+
+
+def to_local_transform(transform, source_origin, target_origin) -> np.ndarray:
+    """``transform`` (source to target) between the local frames of
+    :func:`local_frame`: ``x - target_origin = T' (y - source_origin)``."""
+    local = np.array(transform, dtype=np.float64)
+    local[:3, 3] = transform[:3, :3] @ source_origin + transform[:3, 3] - target_origin
+    return local
+
+
+def from_local_transform(local, source_origin, target_origin) -> np.ndarray:
+    """The inverse of :func:`to_local_transform`: back to the callers' coordinates."""
+    transform = np.array(local, dtype=np.float64)
+    transform[:3, 3] = local[:3, 3] + target_origin - local[:3, :3] @ source_origin
+    return transform

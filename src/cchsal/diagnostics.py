@@ -20,6 +20,10 @@ ZERO_SHARE = 0.99
 LONELY_SHARE = 0.5
 #: Relative size of a principal extent below which the input counts as flat (or as a line).
 FLAT_TOLERANCE = 1e-9
+#: Median share of all the points inside one ball above which the radius is called too
+#: large: the balls then hold whole parts of the model (the default radius, 4 % of the
+#: bounding-box diagonal, swallows each part of an input whose parts lie far apart).
+CROWDED_SHARE = 0.25
 #: Points sampled to estimate ball occupancy (a KD-tree query each: milliseconds).
 BALL_SAMPLE = 2000
 
@@ -62,7 +66,8 @@ def shape_warnings(points, faces=None) -> list[str]:
 
 
 def ball_warnings(points, radius, *, rng=0) -> list[str]:
-    """Balls of ``radius`` that hold only their own point (sampled; a radius below the spacing).
+    """Balls of ``radius`` that hold only their own point (a radius below the spacing), or a
+    large share of all the points (a radius as large as the model's parts); sampled.
 
     Parameters
     ----------
@@ -89,11 +94,19 @@ def ball_warnings(points, radius, *, rng=0) -> list[str]:
             f"{lonely:.0%} of the balls of radius {radius:.3g} hold only their own point: the radius is "
             "below the point spacing, so the co-occurrence histogram sees no neighbors; give a larger radius"
         ]
+    crowded = float(np.median(counts)) / len(points)
+    if crowded >= CROWDED_SHARE:
+        return [
+            f"a ball of radius {radius:.3g} holds {crowded:.0%} of all the points (median): the radius is as "
+            "large as the parts of the model, so their points cannot stand out from each other (the default "
+            "radius, 4 % of the bounding-box diagonal, does this when the input has parts far apart); give a "
+            "smaller radius, or each part on its own"
+        ]
     return []
 
 
 def saliency_warnings(saliency, *, bins: int | None = None) -> list[str]:
-    """All or almost all saliency exactly zero, with the likely reason.
+    """All or almost all saliency exactly zero, with the likely reason; or one value everywhere.
 
     Parameters
     ----------
@@ -110,6 +123,8 @@ def saliency_warnings(saliency, *, bins: int | None = None) -> list[str]:
         return []
     zero = float(np.mean(values == 0))
     if zero < ZERO_SHARE:
+        if values.size > 1 and np.ptp(values) == 0:
+            return [f"the saliency is the same at every point ({values[0]:.6g}): no point stands out"]
         return []
     amount = "all" if zero == 1 else f"{zero:.1%} of"
     if bins == 1:

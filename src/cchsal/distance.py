@@ -15,7 +15,7 @@ import numpy as np
 
 from cchsal._resources import check_allocation
 from cchsal._optional import require
-from cchsal._validate import as_faces, as_points, as_rng, bbox_diagonal, positive_int
+from cchsal._validate import as_faces, as_points, as_rng, bbox_diagonal, local_frame, positive_int
 
 __all__ = ["MetroResult", "metro"]
 
@@ -211,6 +211,11 @@ def metro(points_a, faces_a, points_b, faces_b, *, samples=None, rng=None):
     rng = as_rng(rng)
     igl = require("igl", "Metro")
 
+    # both meshes in A's local frame: the samples' barycentric sums lose no digits far from the origin
+    used = np.unique(faces_a)
+    diagonal = bbox_diagonal(points_a[used])
+    points_a, origin = local_frame(points_a, used)
+    points_b = points_b - origin
     max_ab, mean_ab, rms_ab = _one_way(points_a, faces_a, points_b, faces_b, total_a, rng, igl)
     max_ba, mean_ba, rms_ba = _one_way(points_b, faces_b, points_a, faces_a, total_b, rng, igl)
     return MetroResult(
@@ -221,5 +226,5 @@ def metro(points_a, faces_a, points_b, faces_b, *, samples=None, rng=None):
         mean_ba=mean_ba,
         rms_ba=rms_ba,
         hausdorff=max(max_ab, max_ba),
-        diagonal=bbox_diagonal(points_a[np.unique(faces_a)]),
+        diagonal=diagonal,
     )

@@ -14,7 +14,7 @@ KLD (Kullback-Leibler divergence of the saliency from the ground truth), lower i
     A map with negative values is first shifted so that its minimum is 0; each map is then
     divided by its sum (``P``, ``Q``); ``KLD = sum_i Q_i log(eps + Q_i / (P_i + eps))``
     with ``eps = 2.220446049250313e-16`` (double-precision machine epsilon), as in the
-    MIT saliency benchmark's code.
+    MIT saliency benchmark's code. A constant map is the uniform distribution.
 AUC (area under the ROC curve), higher is better, in [0, 1], chance 0.5
     Positives are the elements in the top ``top`` fraction of the ground truth (default
     20 %): with ``k = ceil(top m)``, every element with ``g >= t``, where ``t`` is the
@@ -27,8 +27,10 @@ NSS (normalized scanpath saliency), higher is better, chance 0
     deviation (``ddof = 1``, as MATLAB's ``std`` in the benchmark code); NSS is the mean of
     ``z`` over the same positives as AUC (the fixated elements).
 
-A constant saliency or ground truth leaves CC, NSS and AUC undefined; they are then NaN
-(the other metrics stay defined where their formula is).
+A constant saliency or ground truth leaves CC, NSS and AUC undefined; the metric functions
+then return NaN (the other metrics stay defined where their formula is). :func:`evaluate`
+refuses a constant ground truth (nothing to score against) and warns of a constant
+saliency.
 
 Per-vertex and per-face fields are brought onto one kind of element with
 :mod:`cchsal.transfer` (face = mean of its corners; vertex = area-weighted mean of its
@@ -55,6 +57,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -198,6 +201,8 @@ def correlation(saliency, ground_truth) -> float:
     0.993399
     """
     s, g = _pair(saliency, ground_truth)
+    if np.ptp(s) == 0 or np.ptp(g) == 0:  # not s - mean(s) == 0: the mean of equal values may round
+        return math.nan
     s = s - s.mean()
     g = g - g.mean()
     denominator = math.sqrt(float(s @ s) * float(g @ g))
@@ -234,23 +239,25 @@ def similarity(saliency, ground_truth) -> float:
     return float(np.minimum(_min_max_sum(s), _min_max_sum(g)).sum())
 
 
-def _as_distribution(values, name):
+def _as_distribution(values):
     if values.min() < 0:
         values = values - values.min()
     total = values.sum()
-    if total == 0.0:
-        raise ValueError(f"{name} is 0 everywhere (after shifting its minimum to 0): it is no distribution for KLD")
+    if total == 0.0:  # a constant map, shifted to 0: the uniform distribution, as any other constant
+        return np.full(len(values), 1.0 / len(values))
     return values / total
 
 
 def kl_divergence(saliency, ground_truth, *, eps: float = KLD_EPS) -> float:
     """KLD of the saliency from the ground truth: ``sum Q log(eps + Q / (P + eps))``.
 
+    A constant map is the uniform distribution (also 0 or a negative constant, which the
+    shift makes 0 everywhere).
+
     Raises
     ------
     ValueError
-        Shapes that differ, fewer than 2 elements, non-finite values, a map that is 0
-        everywhere after the shift to a minimum of 0.
+        Shapes that differ, fewer than 2 elements, non-finite values.
 
     Examples
     --------
@@ -258,8 +265,8 @@ def kl_divergence(saliency, ground_truth, *, eps: float = KLD_EPS) -> float:
     True
     """
     s, g = _pair(saliency, ground_truth)
-    p = _as_distribution(s, "saliency")
-    q = _as_distribution(g, "ground_truth")
+    p = _as_distribution(s)
+    q = _as_distribution(g)
     return float(np.sum(q * np.log(eps + q / (p + eps))))
 
 
@@ -307,7 +314,7 @@ def nss(saliency, ground_truth, *, top: float = DEFAULT_TOP) -> float:
     s, g = _pair(saliency, ground_truth)
     positive = positives(g, top)
     spread = float(np.std(s, ddof=1))
-    if spread == 0.0:
+    if spread == 0.0 or np.ptp(s) == 0:  # the std of equal values may round to non-zero
         return math.nan
     return float(np.mean((s[positive] - s.mean()) / spread))
 
@@ -409,7 +416,7 @@ def evaluate(
     ValueError
         Lengths that do not match the mesh or each other, an ambiguous element kind,
         ``on`` without faces, a mask of the wrong length, ``top`` outside (0, 1), fewer than
-        2 scored elements, non-finite values.
+        2 scored elements, non-finite values, a constant ground truth.
     TypeError
         Non-numeric values or a mask that is neither flags nor indices.
 
@@ -471,6 +478,19 @@ def evaluate(
         s, g = s[keep], g[keep]
     if len(g) < 2:
         raise ValueError(f"scoring needs at least 2 elements; the mask leaves {len(g)}")
+    where = f"the {len(g):,} scored {scored_on}" + (" (after the mask)" if mask is not None else "")
+    if np.ptp(g) == 0:
+        raise ValueError(
+            f"ground_truth is constant ({g[0]:g} on {where}): it marks no element as more salient than "
+            "another, so CC, AUC and NSS are undefined; check that it is the right file"
+        )
+    if np.ptp(s) == 0:
+        warnings.warn(
+            f"the saliency is constant ({s[0]:g} on {where}): it ranks nothing, so CC and NSS are "
+            "undefined (NaN) and AUC is chance (0.5); check that the saliency is the right file",
+            UserWarning,
+            stacklevel=2,
+        )
     return Evaluation(
         cc=correlation(s, g),
         sim=similarity(s, g),

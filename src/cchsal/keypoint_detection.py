@@ -29,6 +29,7 @@ References
 from __future__ import annotations
 
 import numbers
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,7 +37,7 @@ from numba import njit
 
 import cchsal._optional as extras
 from cchsal._threads import run_tasks, task_bounds
-from cchsal._validate import as_faces, as_points, as_values, positive, positive_int
+from cchsal._validate import as_faces, as_points, as_values, from_local_transform, local_frame, positive, positive_int
 from cchsal.defaults import NMS_RADIUS_SPACINGS
 from cchsal.neighbors import build_grid, check_pairs, check_radius
 from cchsal.smooth import gaussian_smooth
@@ -291,7 +292,8 @@ def keypoints(
     method : str
         Saliency method name (``"cch"``, ``"lee"``, ...), used when ``saliency`` is None.
     threshold : float, optional
-        Keep only maxima whose response is strictly above this.
+        Keep only maxima whose response is strictly above this (a ``UserWarning`` says so
+        when that keeps none).
     smoothing : float, optional
         Gaussian-smooth the field with this standard deviation (model units) first.
         Default none: smoothing measured worse on every model (docs/keypoints.md).
@@ -361,6 +363,13 @@ def keypoints(
     response = keypoint_response(
         points, faces, saliency=saliency, method=method, smoothing=smoothing, options=options
     )
+    if n > 1 and np.ptp(response) == 0:
+        warnings.warn(
+            f"the response is the same at every point ({response[0]:.6g}): no point is more salient than "
+            "another, so the keypoints are picked by their coordinates only; check the field",
+            UserWarning,
+            stacklevel=2,
+        )
     indices = local_maxima(points, response, radius)
     while wanted is not None and indices.size < wanted:
         if spacing is None:
@@ -370,7 +379,15 @@ def keypoints(
             radius = 0.0
         indices = local_maxima(points, response, radius)
     if threshold is not None:
-        indices = indices[response[indices] > threshold]
+        above = response[indices] > threshold
+        if indices.size and not above.any():
+            warnings.warn(
+                f"threshold {threshold:g} is at or above the response of every keypoint (the strongest is "
+                f"{response[indices].max():.6g}): none is kept; give a lower threshold",
+                UserWarning,
+                stacklevel=2,
+            )
+        indices = indices[above]
     if wanted is not None:
         indices = indices[:wanted]
     indices = np.ascontiguousarray(indices, dtype=np.int64)
@@ -501,6 +518,9 @@ def coarse_register(
     source_indices = _sample_indices(source, source_indices, "source_indices", count, method, options)
     target_indices = _sample_indices(target, target_indices, "target_indices", count, method, options)
 
+    # RANSAC and its rigid fits on local coordinates (see cchsal._validate.local_frame)
+    source, source_origin = local_frame(source)
+    target, target_origin = local_frame(target)
     registration = o3d.pipelines.registration
     normal_search = o3d.geometry.KDTreeSearchParamHybrid(
         radius=NORMAL_RADIUS_SPACINGS * spacing, max_nn=_MAX_NORMAL_NEIGHBORS
@@ -531,7 +551,7 @@ def coarse_register(
         registration.RANSACConvergenceCriteria(max_iterations, RANSAC_CONFIDENCE),
     )
     return CoarseResult(
-        transform=np.array(result.transformation, dtype=np.float64),
+        transform=from_local_transform(np.array(result.transformation, dtype=np.float64), source_origin, target_origin),
         fitness=float(result.fitness),
         inlier_rmse=float(result.inlier_rmse),
         source_indices=source_indices,

@@ -31,7 +31,10 @@ from dataclasses import dataclass
 import numpy as np
 
 import cchsal._optional as extras
-from cchsal._validate import as_points, as_rng, bbox_diagonal, one_of, positive, positive_int
+from cchsal._validate import (
+    as_points, as_rng, bbox_diagonal, from_local_transform, local_frame, one_of, positive, positive_int,
+    to_local_transform,
+)
 from cchsal.defaults import REGISTRATION_ANGLE_DEG
 from cchsal.sampling import (  # noqa: F401 - re-exported for the module's old users
     SAMPLING_MODES,
@@ -55,6 +58,13 @@ ICP_ROTATION_EPSILON_DEG = 1e-7
 ICP_TRANSLATION_EPSILON_FRACTION = 1e-9
 #: Iteration cap of :func:`register`.
 ICP_MAX_ITERATIONS = 100
+#: Fewest source points ICP takes: with 10 or fewer, nearest-point pairs hardly constrain
+#: a rigid motion (small_gicp prints a warning of its own there, past Python).
+MIN_ICP_POINTS = 11
+#: :func:`register` warns when fewer than this share of the source points end within
+#: OVERLAP_SPACINGS point spacings of the target: the transform is then probably wrong.
+MIN_OVERLAP = 0.5
+OVERLAP_SPACINGS = 3.0
 #: Tolerance on R^T R = I and det R = 1 when a matrix is taken as a rotation.
 _ROTATION_TOLERANCE = 1e-6
 
@@ -285,7 +295,10 @@ class ICPTarget:
         self.points = as_points(target, "target")
         self.num_threads = positive_int(num_threads, "num_threads")
         self.diagonal = bbox_diagonal(self.points)
-        self._cloud = self._small_gicp.PointCloud(self.points)
+        # ICP on local coordinates: about a far origin (a georeferenced scan, 1e7) each
+        # iteration's rotation is mostly translation, and the estimate ended degrees off
+        local, self._origin = local_frame(self.points)
+        self._cloud = self._small_gicp.PointCloud(local)
         self._tree = self._small_gicp.KdTree(self._cloud, num_threads=self.num_threads)
 
     def align(
@@ -301,8 +314,10 @@ class ICPTarget:
         """Register ``source`` onto the prepared target; see :func:`register`."""
         # Three points fix a rigid transform; small_gicp itself prints a warning (to the
         # console, not through Python) for sources of 10 points or fewer.
-        source = as_points(source, "source", min_count=3)
+        source = _icp_source(source)
         init = np.eye(4) if init is None else _as_transform(init, "init")
+        source, source_origin = local_frame(source)
+        init = to_local_transform(init, source_origin, self._origin)
         max_iterations = positive_int(max_iterations, "max_iterations")
         distance = positive(max_correspondence_distance, "max_correspondence_distance", allow_none=True)
         distance = np.inf if distance is None else distance
@@ -327,6 +342,7 @@ class ICPTarget:
         transform = np.array(result.T_target_source, dtype=np.float64)
         # small_gicp's `error` is its internal cost; measure the RMSE of matched pairs directly.
         moved = source @ transform[:3, :3].T + transform[:3, 3]
+        transform = from_local_transform(transform, source_origin, self._origin)
         _, squared = self._tree.batch_nearest_neighbor_search(moved, num_threads=self.num_threads)
         squared = np.asarray(squared, dtype=np.float64)
         inliers = squared <= distance * distance
@@ -412,8 +428,10 @@ def register(
     >>> np.round(T[:3, 3], 9) + 0.0
     array([-0.02,  0.  , -0.01])
     """
-    # the tolerances checked before the coarse step, which takes seconds
+    # the tolerances and sizes checked before the coarse step, which takes seconds
     positive(max_correspondence_distance, "max_correspondence_distance", allow_none=True)
+    source = _icp_source(source)
+    target = as_points(target, "target", min_count=MIN_ICP_POINTS)
     if isinstance(init, str):
         one_of(init, "init", REGISTRATION_INITS)
         if init == "identity":
@@ -422,7 +440,7 @@ def register(
             from cchsal.keypoint_detection import coarse_register
 
             init = coarse_register(source, target).transform
-    return ICPTarget(target, num_threads=num_threads).align(
+    result = ICPTarget(target, num_threads=num_threads).align(
         source,
         init=init,
         max_iterations=max_iterations,
@@ -430,6 +448,44 @@ def register(
         rotation_epsilon_deg=rotation_epsilon_deg,
         translation_epsilon=translation_epsilon,
     )
+    _warn_on_poor_overlap(source, target, result.transform)
+    return result
+
+
+def _icp_source(source):
+    source = as_points(source, "source", min_count=3)
+    if len(source) < MIN_ICP_POINTS:
+        raise ValueError(
+            f"source holds {len(source)} points; ICP needs at least {MIN_ICP_POINTS}: with fewer, "
+            "nearest-point pairs hardly constrain a rigid motion and the transform means little"
+        )
+    return source
+
+
+def _warn_on_poor_overlap(source, target, transform) -> None:
+    """A :func:`register` result that leaves most of the source away from the target is
+    probably wrong (a coarse start outside ICP's basin), unless the scans overlap that little."""
+    import warnings
+
+    from scipy.spatial import cKDTree
+
+    from cchsal.keypoint_detection import point_spacing
+
+    try:
+        reach = OVERLAP_SPACINGS * point_spacing(target)
+    except ValueError:  # a target of coincident points: nothing to measure against
+        return
+    moved = source @ transform[:3, :3].T + transform[:3, 3]
+    distance, _ = cKDTree(target).query(moved, distance_upper_bound=reach)
+    share = float(np.mean(np.isfinite(distance)))
+    if share < MIN_OVERLAP:
+        warnings.warn(
+            f"after registration only {share:.0%} of the source points lie within {OVERLAP_SPACINGS:g} point "
+            f"spacings ({reach:.3g}) of the target: the transform is probably wrong, unless the scans overlap "
+            "that little; try another start (init='identity' from a rough alignment) or denser scans",
+            UserWarning,
+            stacklevel=3,
+        )
 
 
 # --------------------------------------------------------------------------- protocol

@@ -42,7 +42,7 @@ import zlib
 import numpy as np
 
 import cchsal._optional as extras
-from cchsal._validate import as_faces, as_points, as_values, one_of, positive, positive_int
+from cchsal._validate import as_faces, as_points, as_values, local_frame, one_of, positive, positive_int
 from cchsal.colors import colormap
 
 __all__ = [
@@ -258,14 +258,23 @@ def _camera(points, direction, view_up, aspect):
 
 
 def _inputs(points, faces, scalar):
-    points = as_points(points)
+    # VTK and the viewer's arrays are float32: a georeferenced scan (1e7) would lose all
+    # detail below a unit, so both draw the local coordinates (the picture is the same)
+    points, origin = local_frame(as_points(points))
     if faces is not None:
         faces = as_faces(faces, len(points))
         if len(faces) == 0:
             faces = None
     if scalar is not None:
         scalar = as_values(scalar, len(points), "scalar")
-    return points, faces, scalar
+        if len(scalar) and np.ptp(scalar) == 0:
+            warnings.warn(
+                f"the scalar is constant ({scalar[0]:g} at every point): the picture is one colour and "
+                f"the colour bar spans {scalar[0] - 0.5:g}..{scalar[0] + 0.5:g} around it; check the field",
+                UserWarning,
+                stacklevel=3,
+            )
+    return points, faces, scalar, origin
 
 
 #: The largest image side render() draws (an 8192 x 8192 RGB image is 192 MiB).
@@ -414,14 +423,14 @@ def render(
     >>> image.shape, image.dtype
     ((100, 120, 3), dtype('uint8'))
     """
-    points, faces, scalar = _inputs(points, faces, scalar)
+    points, faces, scalar, origin = _inputs(points, faces, scalar)
     view_list, layout = _as_views(views)
     cameras = view_directions(views, up=up)
     size = image_size(size)
     one_of(backend, "backend", BACKENDS)
     if point_size is not None:
         point_size = positive(point_size, "point_size")
-    frame = points if frame is None else as_points(frame, "frame")
+    frame = points if frame is None else as_points(frame, "frame") - origin
     limits = color_limits(scalar, clim) if scalar is not None else None
     if scalar is not None:
         colormap(cmap, np.zeros(1))  # reject a bad cmap before any drawing starts
@@ -747,7 +756,7 @@ def write_html(
     pixels) into the element ``#status``, or ``error: ...`` if anything failed: a headless
     browser's ``--dump-dom`` shows whether the viewer works.
     """
-    points, faces, scalar = _inputs(points, faces, scalar)
+    points, faces, scalar, _ = _inputs(points, faces, scalar)
     one_of(up, "up", UP_AXES)
     if point_size is not None:
         point_size = positive(point_size, "point_size")

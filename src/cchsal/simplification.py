@@ -31,7 +31,7 @@ import warnings
 import numpy as np
 from numba import njit
 
-from cchsal._validate import as_faces, as_points, normal_turn, positive, positive_int
+from cchsal._validate import as_faces, as_points, local_frame, normal_turn, positive, positive_int
 from cchsal.defaults import MAX_NORMAL_TURN_LIBRARY, QEM_ALPHA_PERCENTILE, QEM_HOLD, QEM_LAMBDA, QEM_WEIGHT_MODE_LIBRARY
 from cchsal.defaults import RANK_FULL_REDUCTION
 from cchsal.defaults import RANK_WEIGHT_CAP, RANK_WEIGHT_START
@@ -213,6 +213,12 @@ def saliency_weights(saliency, *, lam=None, alpha_percentile=None, mode=QEM_WEIG
     if mode == "paper":
         if floor is not None:
             raise ValueError("floor applies to mode='normalized' only; eq. 7 (mode='paper') has no floor")
+        if not values.any():
+            raise ValueError(
+                "saliency is 0 at every vertex: eq. 7 (mode='paper') then weighs every quadric by 0, so no "
+                "collapse costs anything and the result is arbitrary (far off the surface); use mode='rank' or "
+                "'normalized' (plain QEM for a uniform saliency), or no weights"
+            )
         return _eq7(values, lam, float(alpha_percentile))
     floor = NORMALIZED_FLOOR if floor is None else positive(floor, "floor")
     mean = values.mean()
@@ -1061,6 +1067,11 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
             raise ValueError(f"weights has {int((~np.isfinite(weights)).sum())} NaN or infinite value(s)")
         if (weights < 0).any():
             raise ValueError(f"weights must be >= 0; got {int((weights < 0).sum())} negative value(s)")
+        if not weights[np.unique(faces)].any():
+            raise ValueError(
+                "weights are 0 at every vertex: every quadric vanishes, so no collapse costs anything and the "
+                "result is arbitrary (far off the surface); give weights > 0, or none for plain QEM"
+            )
 
     degenerate = (faces[:, 0] == faces[:, 1]) | (faces[:, 1] == faces[:, 2]) | (faces[:, 0] == faces[:, 2])
     if degenerate.all():
@@ -1116,7 +1127,11 @@ def _simplify(points, faces, target_faces, weights, *, placement="weighted", hol
     """
     if plane_weighting not in _PLANE_WEIGHTINGS:
         raise ValueError(f"plane_weighting must be one of {_PLANE_WEIGHTINGS}; got {plane_weighting!r}")
+    # the plane quadrics hold d = -n.p: about a far origin (1e7) their 4x4 sums cancel and
+    # the optimal positions came out 2.5x the Hausdorff error of the same mesh at the origin
+    given = points
     used = np.unique(faces)
+    points, origin = local_frame(points, used)
     local = np.full(len(points), -1, np.int64)
     local[used] = np.arange(len(used))
     mesh_faces = np.ascontiguousarray(local[faces])
@@ -1160,4 +1175,9 @@ def _simplify(points, faces, target_faces, weights, *, placement="weighted", hol
             UserWarning,
             stacklevel=3,
         )
-    return positions[kept_vertices], renumber[kept_faces]
+    # a vertex that kept its place (locked, or never collapsed) gets the input's coordinates
+    # back exactly: (p - origin) + origin may differ from p in the last bit
+    out = positions[kept_vertices] + origin
+    unmoved = np.all(positions[kept_vertices] == points[used[kept_vertices]], axis=1)
+    out[unmoved] = given[used[kept_vertices[unmoved]]]
+    return out, renumber[kept_faces]

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cchsal._validate import as_faces, as_points, as_rng, bbox_diagonal, positive_int
+from cchsal._validate import as_faces, as_points, as_rng, bbox_diagonal, local_frame, positive_int
 
 __all__ = ["DEFAULT_NEIGHBORS", "default_clusters", "cluster_saliency", "fpfh"]
 
@@ -283,7 +283,7 @@ def cluster_saliency(
 
     from cchsal.baselines._geometry import pca_normals, point_areas, vertex_normals
 
-    points = as_points(points, min_count=4)
+    points, _ = local_frame(as_points(points, min_count=4))  # the k-means sums, exact for exact shifts
     n = len(points)
     rng = as_rng(rng)
     count = default_clusters(n) if clusters is None else positive_int(clusters, "clusters", minimum=2)

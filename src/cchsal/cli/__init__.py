@@ -38,7 +38,7 @@ import warnings
 from cchsal._signals import exit_code as signal_exit_code
 from cchsal._signals import terminate_like_interrupt
 from cchsal.cli import compile, evaluate, experiment, keypoints, render, saliency, simplify
-from cchsal.cli.common import EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, UI, Blame, Parser
+from cchsal.cli.common import EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, UI, Blame, Parser, warnings_as_lines
 from cchsal.errors import InputError, LeftoverWarning
 
 __all__ = ["COMMANDS", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT_OK", "UI", "build_parser", "main"]
@@ -104,7 +104,7 @@ def main(argv=None) -> int:
     ui = UI(quiet=getattr(args, "quiet", False))
     _prefer_openmp()
     try:
-        with terminate_like_interrupt(), _leftover_warnings(ui):
+        with terminate_like_interrupt(), warnings_as_lines(), _leftover_warnings(ui):
             return args.run(args, ui)
     except (InputError, Blame, ImportError) as exc:  # bad input: the one place it becomes exit code 1
         print(f"cchsal: error: {exc}", file=sys.stderr)

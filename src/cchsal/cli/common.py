@@ -141,6 +141,26 @@ class UI:
         print(f"cchsal: warning: {text}", file=sys.stderr)
 
 
+@contextlib.contextmanager
+def warnings_as_lines():
+    """Every warning raised while a command runs becomes one ``cchsal: warning:`` line on
+    stderr, as it happens (the library says what a result means through warnings: a
+    constant field, an empty selection; a third-party warning gets the same one line
+    instead of Python's file-and-line block). Python's default ignores stay."""
+    import warnings
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        print(f"cchsal: warning: {' '.join(str(message).split())}", file=sys.stderr)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("default")
+        for category in (DeprecationWarning, PendingDeprecationWarning, ImportWarning, ResourceWarning):
+            warnings.simplefilter("ignore", category)
+        warnings.filterwarnings("ignore", module=r"numba(\.|$)")  # its performance hints
+        warnings.showwarning = show
+        yield
+
+
 def stderr_progress(args):
     """The experiments' line-by-line progress on stderr: on a terminal only, like every
     command's progress (None when piped or under --quiet)."""
@@ -434,12 +454,18 @@ def compute(surface, args, ui: UI):
     stages = {"cch": (cch, regional, smooth), "cch-paper": (cch,), "lee": (lee,)}.get(args.method)
     if stages is not None and ui.interactive and jit.first_run(curvature, *stages):
         ui.note("compiling kernels (first run only)… `cchsal compile` does it ahead, e.g. in a container image")
+    from cchsal.diagnostics import result_warnings
+
     options = method_options(args)
     if not surface.is_mesh and args.curvature in MESH_CURVATURES:
         raise InputError(f"{surface.path}: --curvature {args.curvature} needs a triangle mesh and this is a point cloud; "
                          "use --curvature quadric (or auto)")  # fmt: skip
     with ui.step(f"{args.method.upper()} saliency of {surface.n_points:,} points"), about(surface.path, OPTION_OF):
-        return saliency_details(surface, method=args.method, curvature=args.curvature, **options)
+        result = saliency_details(surface, method=args.method, curvature=args.curvature, **options)
+    # what the field means, for every command that computes one (saliency, sample, simplify, demo)
+    for message in result_warnings(surface.points, surface.faces, result):
+        ui.warn(f"{surface.path}: {message}")
+    return result
 
 
 def _format_value(value) -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 from pathlib import Path
 
@@ -82,12 +83,14 @@ def run_evaluate(args, ui) -> int:
         )
     with about(f"{args.saliency} vs {args.ground_truth}", ("top", "mask")):
         result = evaluate(saliency, truth, points=points, faces=faces, on=args.on, top=args.top, mask=mask)
-    if args.json:
-        print(json.dumps(result.as_dict()))
+    if args.json:  # strict JSON: an undefined metric is null, never a bare NaN
+        scores = {key: None if isinstance(value, float) and math.isnan(value) else value
+                  for key, value in result.as_dict().items()}  # fmt: skip
+        print(json.dumps(scores, allow_nan=False))
         return EXIT_OK
     ui.say(f"scored     {result.elements:,} {result.on} ({result.positives:,} positives: top {result.top:g})")
     for name, value, better in (("CC", result.cc, "higher"), ("SIM", result.sim, "higher"),
                                 ("KLD", result.kld, "lower"), ("AUC", result.auc, "higher"),
                                 ("NSS", result.nss, "higher")):  # fmt: skip
-        ui.say(f"{name:10s} {value:.4f}   ({better} is better)")
+        ui.say(f"{name:10s} {'undefined' if math.isnan(value) else f'{value:.4f}'}   ({better} is better)")
     return EXIT_OK

@@ -116,8 +116,6 @@ def _run_tiled(args, ui, out: str) -> int:
 
 
 def run_saliency(args, ui) -> int:
-    from cchsal.diagnostics import result_warnings
-
     out = args.output if args.output is not None else f"{Path(args.input).stem}.saliency.ply"
     tiled = args.tiles is not None or args.scheduler is not None or args.workers is not None
     if tiled:
@@ -130,8 +128,6 @@ def run_saliency(args, ui) -> int:
     t0 = time.perf_counter()
     surface = read_surface(args.input, ui)
     result = compute(surface, args, ui)
-    for message in result_warnings(surface.points, surface.faces, result):
-        ui.warn(f"{args.input}: {message}")
     write_result(out, surface, result.saliency, ui)
     summary(ui, surface, result, out, time.perf_counter() - t0)
     return EXIT_OK

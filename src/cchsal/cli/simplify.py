@@ -167,7 +167,7 @@ def run_simplify(args, ui) -> int:
         args.max_normal_turn = MAX_NORMAL_TURN_EQ7 if args.weight_mode == "paper" else MAX_NORMAL_TURN_CLI
     with about("--weight-mode", _SIMPLIFY_OPTIONS):  # the weight options, before any work
         positive_int(args.faces, "target_faces")
-        saliency_weights(np.zeros(1), **_weight_options(args))
+        saliency_weights(np.ones(1), **_weight_options(args))
         normal_turn(args.max_normal_turn)
     if kind not in ("none", "file"):
         _saliency_options(kind, args)
