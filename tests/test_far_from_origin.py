@@ -199,3 +199,19 @@ def test_simplify_of_a_georeferenced_mesh_stays_on_it():
     far_error = cchsal.metro(cow.points, cow.faces, far_points - offset, far_faces, rng=0).hausdorff
     # the same collapses up to near-ties that rounding decides: the error within a few %
     assert far_error <= 1.2 * near_error
+
+
+def test_stl_far_from_the_origin_says_it_loses_the_detail(mesh, tmp_path):
+    """STL holds float32 (7 digits): 1 unit at 1e7, where a PLY (double) keeps everything."""
+    import warnings
+
+    from cchsal.io.stl import write_stl
+
+    points, faces = mesh
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        write_stl(tmp_path / "near.stl", points + 1000.0, faces)  # float32 still holds 1e-4 there
+    with pytest.warns(UserWarning, match=r"far.stl: STL holds float32, whose resolution at coordinates up to 1e\+07 is 1"):
+        write_stl(tmp_path / "far.stl", points + 1e7, faces)
+    cchsal.write_ply(tmp_path / "far.ply", points + 1e7, faces)
+    np.testing.assert_array_equal(cchsal.read(tmp_path / "far.ply").points, points + 1e7)

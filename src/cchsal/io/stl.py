@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import re
 import struct
+import warnings
 
 import numpy as np
 
@@ -73,6 +74,9 @@ def read_stl(path: str) -> Parsed:
     return Parsed(np.ascontiguousarray(unique[order]), rank[inverse.reshape(-1)].reshape(-1, 3))
 
 
+#: write_stl warns when float32's rounding of the coordinates exceeds this share of the
+#: median edge length (far from the origin, where float32 keeps too few digits).
+STL_ROUNDING_SHARE = 1e-3
 _RECORD = np.dtype([("normal", "<f4", (3,)), ("corners", "<f4", (3, 3)), ("attribute", "<u2")])
 
 
@@ -98,6 +102,18 @@ def write_stl(path, points, faces) -> None:
     if np.abs(points).max() > np.finfo(np.float32).max:
         raise ValueError("points beyond float32's range (3.4e38) cannot be written as STL; write .ply")
     corners = points[faces]
+    edges = np.linalg.norm(corners[:, 1] - corners[:, 0], axis=1)
+    edges = edges[edges > 0]
+    resolution = float(np.spacing(np.float32(np.abs(corners).max()))) if corners.size else 0.0
+    if edges.size and resolution > STL_ROUNDING_SHARE * float(np.median(edges)):
+        # a georeferenced mesh (coordinates of 1e5-1e7): float32 keeps 7 digits only
+        warnings.warn(
+            f"{os.fspath(path)}: STL holds float32, whose resolution at coordinates up to "
+            f"{np.abs(corners).max():.3g} is {resolution:.3g}, {resolution / np.median(edges):.1%} of the median "
+            "edge: the written mesh is distorted; write .ply (float64) or move the mesh near the origin",
+            UserWarning,
+            stacklevel=2,
+        )
     normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     length = np.linalg.norm(normal, axis=1, keepdims=True)
     normal = np.divide(normal, length, out=np.zeros_like(normal), where=length > 0)
