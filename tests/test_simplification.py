@@ -840,7 +840,9 @@ def test_saliency_weights_eq7_by_hand():
     )
     # alpha equal to a value: >= alpha is amplified
     np.testing.assert_array_equal(saliency_weights([1.0, 1.0, 3.0], lam=10, alpha_percentile=0), [10, 10, 30])
-    np.testing.assert_array_equal(saliency_weights(np.zeros(4)), np.zeros(4))
+    # a saliency of 0 everywhere weighs every quadric by 0: refused (test_meaningless_answers.py)
+    with pytest.raises(ValueError, match="saliency is 0 at every vertex"):
+        saliency_weights(np.zeros(4))
 
 
 # ----------------------------------------------------------------- errors

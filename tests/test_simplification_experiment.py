@@ -259,7 +259,10 @@ def test_target_above_the_face_count_is_skipped(tmp_path):
     assert {row["target"] for row in result.rows} == {100}
     assert {row["model"] for row in result.rows} == {"ball"}
     assert any("target 5000 skipped" in note for note in result.notes)
-    assert len(result.rows) == 1 + 2 * len(WEIGHT_MODES)  # QEM, Lee-QEM and CCH-QEM x every weight mode
+    # QEM, Lee-QEM and CCH-QEM x every weight mode, but eq. 7 of a saliency 0 everywhere
+    # (the sphere's CCH) is skipped, and said
+    skipped = [note for note in result.notes if "skipped, the saliency is 0 at every vertex" in note]
+    assert len(result.rows) == 1 + 2 * len(WEIGHT_MODES) - len(skipped)
 
 
 @pytest.mark.parametrize(

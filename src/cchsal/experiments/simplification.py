@@ -791,6 +791,10 @@ def run_simplification_experiment(
                 if candidates and target == FIG10_TARGET and variant is None:
                     schemes += list(CANDIDATE_SCHEMES)
                 for scheme in schemes:
+                    if scheme == "paper" and not np.any(values[used]):
+                        note(f"{name} {method} {scheme} at {target}: skipped, the saliency is 0 at every vertex "
+                             "(eq. 7 would weigh every quadric by 0)")  # fmt: skip
+                        continue
                     rows.append(runner.run(target, method, scheme, values, variant,
                                            curvature=curvature, quantization=quantization))  # fmt: skip
             report(f"{name}: {target} faces done ({time.perf_counter() - start:.0f} s)")
