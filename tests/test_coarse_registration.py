@@ -136,7 +136,7 @@ def test_cli_register_writes_the_transform(scans, tmp_path, capsys, ransac_in_th
     [
         ("missing.ply", ["-o", "T.npy"], "the transform is written as text"),
         # the library refuses the value before the coarse step (seconds) starts
-        ("a.ply", ["--max-distance", "-1"], "--max-distance: max_correspondence_distance must be a finite number > 0"),
+        ("a.ply", ["--max-distance", "-1"], "--max-distance must be a finite number > 0"),
     ],
 )
 def test_cli_register_bad_values_exit_1(scans, tmp_path, capsys, target, extra, match, monkeypatch):
