@@ -120,9 +120,13 @@ def test_every_command_checks_its_options_before_reading(no_geometry, capsys, tm
 def test_every_command_is_covered():
     from cchsal.cli import build_parser
 
-    commands = set(build_parser()._subparsers._group_actions[0].choices)
+    commands = build_parser()._subparsers._group_actions[0].choices
     covered = {argv[0] for argv, _ in _cases("/tmp")}
-    assert commands <= covered, commands - covered
+    # a command none of whose options takes a value has nothing to check (compile: --all, --quiet)
+    valueless = {name for name, sub in commands.items()
+                 if all(action.nargs == 0 for action in sub._actions if action.option_strings)}  # fmt: skip
+    assert "compile" in valueless
+    assert set(commands) - covered <= valueless, set(commands) - covered - valueless
 
 
 #: Names the library uses for its arguments, never the command line's (class 5).
