@@ -258,6 +258,9 @@ html_theme_options = {
     "secondary_sidebar_items": ["page-toc"],
 }
 html_context = {"default_mode": "light"}
+# pages without sub-pages: no empty "Section Navigation" column
+html_sidebars = {page: [] for page in ("index", "getting-started", "method", "design", "reliability", "changelog",
+                                       "contributing")}
 
 
 # --- hooks -----------------------------------------------------------------------------------

@@ -6,6 +6,7 @@ stays short; ``benchmarks/fuzz_cli.py`` runs longer campaigns through the CLI.
 """
 
 import functools
+import re
 import struct
 import tracemalloc
 
@@ -356,3 +357,82 @@ def test_negative_list_count_through_the_cli(tmp_path, capsys):
     assert main(["info", str(path)]) == 1
     err = capsys.readouterr().err
     assert err.startswith(f"cchsal: error: {path}: corrupt PLY") and err.count("\n") == 1, err
+
+
+def _with_count(name, data, which, value):
+    """The seed with one count replaced by ``value``: a header count or face 1's list count."""
+    if name in (".ply", "mixed.ply"):
+        header, body = data.split(b"end_header\n", 1)
+        if which == "list":
+            header = header.replace(b"property list uchar int", b"property list int int")  # a count that can be < 0
+            vertex_bytes = N * (24 if name == "mixed.ply" else 3 * 8 + 4 + 3)
+            rows, position = bytearray(), vertex_bytes
+            while position < len(body):  # widen every uchar count to int, face 1's set to value
+                n = body[position]
+                count = value if position == vertex_bytes else n
+                rows += struct.pack("<i", max(min(count, 2**31 - 1), -(2**31))) + body[position + 1 : position + 1 + 4 * n]
+                position += 1 + 4 * n
+            return header + b"end_header\n" + body[:vertex_bytes] + bytes(rows)
+        element = b"vertex" if which == "vertices" else b"face"
+        return re.sub(rb"element " + element + rb" \d+", b"element " + element + b" " + str(value).encode(), header) + (
+            b"end_header\n" + body
+        )
+    if name == "ascii.ply":
+        if which == "list":
+            lines = data.split(b"\n")
+            first_face = lines.index(b"end_header") + 1 + N
+            lines[first_face] = str(value).encode() + lines[first_face][1:]
+            return b"\n".join(lines)
+        element = b"vertex" if which == "vertices" else b"face"
+        return re.sub(rb"element " + element + rb" \d+", b"element " + element + b" " + str(value).encode(), data)
+    assert name == ".off"
+    lines = data.split(b"\n")
+    if which == "list":
+        lines[2 + N] = str(value).encode() + lines[2 + N][1:]
+    else:
+        counts = lines[1].split()
+        counts[0 if which == "vertices" else 1] = str(value).encode()
+        lines[1] = b" ".join(counts)
+    return b"\n".join(lines)
+
+
+@pytest.mark.parametrize("name", [".ply", "mixed.ply", "ascii.ply", ".off"])
+@settings(max_examples=40, derandomize=True, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(which=st.sampled_from(["vertices", "faces", "list"]),
+       value=st.one_of(st.integers(-(2**31), 2**31), st.sampled_from([-1, 0, 1, 2, 4, 2**32, 2**63, 10**30])))  # fmt: skip
+def test_corrupted_counts_are_refused_or_read_consistently(name, which, value, tmp_path):
+    """Any count, true or not (negative, zero, off by one, beyond the file or 64 bits): one
+    line naming the file, or a read whose faces index its own vertices; nothing else."""
+    data = _with_count(name, _seed_of(name), which, value)
+    path = tmp_path / f"counts{_suffix(name)}"
+    path.write_bytes(data)
+    try:
+        surface = _read_bounded(path, len(data))
+    except InputError:
+        raise AssertionError("_read_bounded returns None for an InputError") from None
+    if surface is not None:
+        back = read(path)
+        assert back.faces is None or (back.faces.min() >= 0 and back.faces.max() < back.n_points)
+        if which == "faces":  # a face count other than the file's drops or invents rows: refused
+            declared = re.search(rb"element face (\d+)", _seed_of(name)) if name != ".off" else None
+            assert value == (int(declared.group(1)) if declared else len(FACES)), f"{value} faces read"
+
+
+UNDERSTATED = [
+    (".ply", lambda d: d.replace(b"element face 80\n", b"element face 3\n")),
+    ("ascii.ply", lambda d: d.replace(b"element face 80\n", b"element face 3\n")),
+    (".off", lambda d: d.replace(f"\n{N} 80 0\n".encode(), f"\n{N} 3 0\n".encode())),
+]
+
+
+@pytest.mark.parametrize("name, understate", UNDERSTATED, ids=[u[0] for u in UNDERSTATED])
+def test_a_count_below_what_the_file_holds_is_refused(name, understate, tmp_path):
+    """3 faces declared, 80 in the file: the other 77 were dropped in silence."""
+    data = understate(seed(name))
+    assert data != seed(name)
+    path = tmp_path / f"under{_suffix(name)}"
+    path.write_bytes(data)
+    with pytest.raises(InputError, match=r"corrupt (PLY|OFF): the header declares .*3 (face|faces).* follow"):
+        read(path)
+    path.write_bytes(seed(name) + b"\n\n")  # trailing blank lines (or a newline after binary data) are no rows
+    assert read(path).faces.shape == (80, 3)

@@ -45,6 +45,11 @@ def read_off(path: str) -> Parsed:
             f"truncated OFF: the header declares {n_vertices} vertices and {n_faces} faces "
             f"but only {len(body)} lines follow",
         )
+    if len(body) > n_vertices + n_faces:  # a count below what follows: rows dropped in silence
+        raise file_error(
+            path, f"corrupt OFF: the header declares {n_vertices} vertices and {n_faces} faces but "
+            f"{len(body) - n_vertices - n_faces} more lines follow them"
+        )  # fmt: skip
     vertex_rows = body[:n_vertices]
     widths = {len(row) for row in vertex_rows}
     if widths and min(widths) < 3:

@@ -274,7 +274,15 @@ def _ply_ascii_elements(path, data, header, wanted):
         else:
             values, cursor = _ply_ascii_list_element(path, numbers, cursor, element)
         result[element.name] = values
+    if wanted == len(header.elements) - 1 and cursor < len(numbers):
+        raise _beyond(path, header.elements[-1], f"{len(numbers) - cursor} more values")
     return result
+
+
+def _beyond(path, element, what):
+    """A count below what the file holds: the rows past it would be dropped in silence."""
+    return file_error(path, f"corrupt PLY: the header declares {element.count} {element.name} elements, "
+                      f"but {what} follow them")  # fmt: skip
 
 
 def _ply_ascii_check_rows(path, body, numbers, elements):
@@ -438,6 +446,8 @@ def read_ply(path: str) -> Parsed:
         offset = header.body_offset
         for element in header.elements[: wanted + 1]:
             elements[element.name], offset = _ply_binary_element(path, data, offset, element, header.byte_order)
+        if wanted == len(header.elements) - 1 and data[offset:].strip(b" \t\r\n\0"):
+            raise _beyond(path, header.elements[-1], f"{len(data) - offset} more bytes")
 
     vertex = elements["vertex"]
     missing = [c for c in "xyz" if c not in vertex]
