@@ -72,7 +72,7 @@ def candidates(points, faces):
     """name -> function(points, faces, K) giving a per-point field (K: the default curvature)."""
     r = lambda p: 0.04 * diagonal(p)  # noqa: E731
     return {
-        "paper (SPEC §1)": lambda p, f, k: cch_saliency(p, k),
+        "paper (cch-paper)": lambda p, f, k: cch_saliency(p, k),
         "paper, clipped": lambda p, f, k: cch_saliency(p, k, quantization="clipped"),
         "paper, rank bins": lambda p, f, k: cch_saliency(p, rankdata(k)),
         "paper + spread r/4": lambda p, f, k: gaussian_smooth(p, cch_saliency(p, k), 0.25 * r(p)),
@@ -209,13 +209,13 @@ def part_d(n, repeats):
     timings = {}
     for _ in range(repeats):
         for name, fn in (
-            ("paper (SPEC §1)", lambda: cch_saliency(points, k)),
+            ("paper (cch-paper)", lambda: cch_saliency(points, k)),
             ("information + spread r/2 (default)", lambda: regional_cch_saliency(points, k)),
         ):
             t0 = time.perf_counter()
             fn()
             timings.setdefault(name, []).append(time.perf_counter() - t0)
-    base = np.median(timings["paper (SPEC §1)"])
+    base = np.median(timings["paper (cch-paper)"])
     print("| pipeline (curvature excluded) | seconds | × paper |")
     print("|---|---|---|")
     for name, ts in timings.items():

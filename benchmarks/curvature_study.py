@@ -92,7 +92,7 @@ def part_models():
         rows = estimators(mesh=True)
 
         def igl_quadric(p, f):
-            # SPEC 7's reference: libigl's quadric fit over 5 average edge lengths; it
+            # the reference of docs/method.rst, section 'Curvature': libigl's quadric fit over 5 average edge lengths; it
             # returns 0 for the vertices it could not fit (the bunny's unreferenced ones).
             _, _, k1, k2 = igl.principal_curvature(p, f, radius=5)[:4]
             return k1 * k2

@@ -403,4 +403,4 @@ def test_cli_experiment_methods_help(capsys):
     with pytest.raises(SystemExit) as stop:
         main(["experiment", "methods", "--help"])
     assert stop.value.code == 0
-    assert "cchsal experiment methods --out docs" in capsys.readouterr().out
+    assert "cchsal experiment methods --out benchmarks/log" in capsys.readouterr().out

@@ -1,4 +1,4 @@
-"""CCH kernels against a brute-force O(N²) twin of SPEC §1, hand-counted cases, bins checks."""
+"""CCH kernels against a brute-force O(N²) twin of docs/method.rst, section 'CCH saliency', hand-counted cases, bins checks."""
 
 import numba
 import numpy as np

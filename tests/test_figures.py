@@ -97,7 +97,7 @@ def test_figure_4(tmp_path):
 def test_figure_5_marks_the_papers_bin_counts(tmp_path):
     result = figure_5(tmp_path, quick=True)
     _check(result, "fig5", colorful=False)
-    # SPEC §1's checks, as the paper prints them
+    # the checks of docs/method.rst, section 'CCH saliency', as the paper prints them
     assert result["parameters"]["marked"] == {"2904": 931, "35947": 1485, "2396": 890, "100000": 1710, "1000000": 2201}
 
 

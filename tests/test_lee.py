@@ -1,4 +1,4 @@
-"""Lee et al. 2005 saliency against a brute-force O(N²) twin of SPEC §2, ties, properties, errors."""
+"""Lee et al. 2005 saliency against a brute-force O(N²) twin of docs/method.rst, section 'Lee mesh saliency', ties, properties, errors."""
 
 import numpy as np
 import pytest
@@ -9,7 +9,7 @@ from cchsal.neighbors import build_grid
 
 
 def brute_force(points, curvature, eps, scales):
-    """SPEC §2 over all N² pairs with numpy.exp, written independently of the kernels.
+    """docs/method.rst, section 'Lee mesh saliency' over all N² pairs with numpy.exp, written independently of the kernels.
 
     ``S = |G(v, s) - G(v, 2s)|`` is evaluated as ``|(G(v, s) - C(v)) - (G(v, 2s) - C(v))|``
     with ``G - C(v) = sum (C(x) - C(v)) w / sum w`` (the same number in exact arithmetic):

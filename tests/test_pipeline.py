@@ -51,7 +51,7 @@ def test_cch_paper_equals_the_kernel_with_the_spec_settings(sphere):
 
 
 def test_cch_paper_is_spec_1_on_the_shipped_cow():
-    # SPEC §1 settings spelled out: quadric K, r = 4 % of the bbox diagonal, bins_for(N), uniform bins
+    # docs/method.rst, section 'CCH saliency' settings spelled out: quadric K, r = 4 % of the bbox diagonal, bins_for(N), uniform bins
     cow = read(COW)
     k = gaussian_curvature(cow.points, cow.faces, method="auto")
     radius = 0.04 * np.linalg.norm(cow.points.max(axis=0) - cow.points.min(axis=0))

@@ -145,7 +145,7 @@ def test_regional_invariance_and_no_zero_floor():
 @pytest.mark.parametrize("kind", ["mesh", "cloud"])
 def test_regional_finds_the_bumps_at_one_percent_noise(kind):
     # the paper's pipeline puts 53-71 % of its top 10 % on the bumps here
-    # (docs/saliency-default.md); the regional one >= 90 %
+    # (benchmarks/log/saliency-default.md); the regional one >= 90 %
     precision = []
     for seed in (0, 1):
         if kind == "mesh":

@@ -1,4 +1,4 @@
-"""ICP and the registration protocol of cchsal.registration (paper III-B, SPEC 5)."""
+"""ICP and the registration protocol of cchsal.registration (paper III-B, docs/method.rst, section 'Registration protocol')."""
 
 from __future__ import annotations
 

@@ -298,7 +298,7 @@ def test_non_manifold_vertices_match_a_python_link_check():
 
 
 def twin_simplify(points, faces, target, weights=None, placement="weighted", hold=0.0, max_normal_turn=90.0):
-    """Greedy QEM written from SPEC 3 with Python sets: at each step, evaluate every
+    """Greedy QEM written from docs/method.rst, section 'Weighted simplification' with Python sets: at each step, evaluate every
     edge, and collapse the cheapest one that passes the link condition and the flip test
     (a face turning by more than ``max_normal_turn`` degrees, measured with arccos).
 
@@ -1024,7 +1024,7 @@ def test_rank_weights_keep_salient_detail_without_losing_the_rest():
     # the issue's two goals on the shipped cow at 1000 faces, with the CLI's defaults
     # (rank weights, plain placement, the default hold): overall Metro mean within 1.15x
     # of plain QEM, error at the 10 % most salient vertices below 0.85x
-    # (docs/bench-simplify-detail.md)
+    # (benchmarks/log/bench-simplify-detail.md)
     igl = pytest.importorskip("igl")
     from cchsal.distance import metro
     from cchsal.pipeline import saliency

@@ -1,6 +1,6 @@
 """Curvature co-occurrence histogram (CCH) saliency, Wei et al., section II.
 
-Exactly SPEC.md section 1:
+Exactly docs/method.rst, section 'CCH saliency':
 
 * bins ``k = round((N**2 / 2) ** (2 / (log10(N) + 1)))`` (:func:`bins_for`);
 * quantization ``"uniform"`` over ``[gmin, gmax]`` (the paper's), or ``"clipped"``:

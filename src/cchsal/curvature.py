@@ -18,7 +18,7 @@ Two families of estimators:
 
 ``method="auto"`` is ``"quadric"`` over a ball that holds about ``clip(0.75 sqrt(n), 20,
 400)`` points (:func:`auto_radius`, :func:`auto_neighbors`), for meshes and point clouds
-alike. docs/curvature.md gives the measurements behind that choice: the angle defect puts
+alike. benchmarks/log/curvature.md gives the measurements behind that choice: the angle defect puts
 82 % of the scanned bunny into one CCH bin and loses the bumps of a bumpy sphere at 0.1 %
 noise; small quadric neighborhoods lose them at 0.2 %, and the neighborhood has to grow
 with the sampling density to keep them.
@@ -50,7 +50,7 @@ __all__ = [
 
 #: Default neighborhood of the quadric fit: about ``AUTO_NEIGHBOR_FACTOR * sqrt(n)`` points,
 #: between ``AUTO_MIN_NEIGHBORS`` and ``AUTO_MAX_NEIGHBORS`` (see :func:`auto_neighbors`).
-#: Measured in docs/curvature.md (benchmarks/curvature_study.py).
+#: Measured in benchmarks/log/curvature.md (benchmarks/curvature_study.py).
 AUTO_NEIGHBOR_FACTOR = 0.75
 AUTO_MIN_NEIGHBORS = 20
 AUTO_MAX_NEIGHBORS = 400
@@ -96,7 +96,7 @@ def auto_neighbors(n_points: int) -> int:
     ``clip(round(0.75 sqrt(n)), 20, 400)``, capped at ``n``: cow (2903) 40, bunny (35947)
     142, horse (48485) 165, 1M points 400. The fit must average more points as the
     sampling gets denser, because the same surface noise is then larger against the point
-    spacing; docs/curvature.md measures it (part C) and shows what too few points do.
+    spacing; benchmarks/log/curvature.md measures it (part C) and shows what too few points do.
 
     Examples
     --------
@@ -419,7 +419,7 @@ def _frame(m, s1, s2, orient, frame):
     direction: the coordinate axis least aligned with the normal, made orthogonal to it.
     Against the Jacobi rotations it replaces: 0.92x the kernel's CPU on the 140k bunny;
     K moves by the ridge's dependence on the tangent basis, at most 9e-11 of max |K|
-    there (docs/benchmarks.md).
+    there (benchmarks/log/benchmarks.md).
     """
     inv = 1.0 / m
     mx, my, mz = s1[0] * inv, s1[1] * inv, s1[2] * inv
@@ -744,7 +744,7 @@ def _ball_fit(points, centers, orient, radii, min_points):
     # rows (cchsal.walk.ball_ranges serves any radius), so a few sparse regions with a long k-th
     # neighbor distance do not coarsen the grid for everyone. Rows of side r (not the
     # CCH's r / 2): 405 -> more candidates per ball but 13 -> 6 rows, 0.89x the kernel's
-    # CPU on the 140k bunny (docs/benchmarks.md).
+    # CPU on the 140k bunny (benchmarks/log/benchmarks.md).
     grid = build_grid(points, _FIT_ROW_FACTOR * float(np.percentile(radii, 90)))
     span = int(np.ceil(2.0 * float(radii.max()) / grid.cell * (1.0 + 1e-9))) + 3
     if centers is None:
@@ -827,7 +827,7 @@ def gaussian_curvature(
     method : {"auto", "angle_defect", "quadric"}
         ``"auto"`` is ``"quadric"`` over the ball of :func:`auto_radius` (about
         ``clip(0.75 sqrt(n), 20, 400)`` points), for meshes and point clouds (measured
-        choice, docs/curvature.md).
+        choice, benchmarks/log/curvature.md).
     neighbors : int, optional
         Quadric fit over the ``neighbors`` nearest points (>= 6, the point included;
         capped at n; more than 128 are thinned as a large ball is, see Notes).
@@ -915,7 +915,7 @@ def mean_curvature(
     method : {"auto", "cotangent", "quadric"}
         ``"auto"`` is ``"quadric"`` over the ball of :func:`auto_radius`; ``"cotangent"``
         is the more accurate on clean, regular meshes, the quadric fit under noise
-        (docs/curvature.md, part D).
+        (benchmarks/log/curvature.md, part D).
     neighbors, radius, normals
         As in :func:`gaussian_curvature`; for point clouds without ``normals`` the sign
         assumes the normal points away from the centroid.

@@ -1,4 +1,4 @@
-"""Defaults and tolerances of the paper and of SPEC.md, named once."""
+"""Defaults and tolerances of the paper and of docs/method.rst, named once."""
 
 #: CCH ball radius as a fraction of the bounding-box diagonal (paper III-A).
 RADIUS_FRACTION = 0.04
@@ -10,10 +10,10 @@ LEE_SCALES = (2, 3, 4, 5, 6)
 #: Eq. 7 weighting of QEM.
 QEM_LAMBDA = 100.0
 QEM_ALPHA_PERCENTILE = 30.0
-#: Registration protocol (SPEC 5).
+#: Registration protocol (docs/method.rst, section 'Registration protocol').
 REGISTRATION_ANGLE_DEG = 20.0
 #: CCH quantization used by the pipeline and the CLI. The paper's is "uniform";
-#: docs/curvature.md measures both with the default curvature estimator.
+#: benchmarks/log/curvature.md measures both with the default curvature estimator.
 DEFAULT_QUANTIZATION = "uniform"
 #: Saliency -> QEM weight. The two defaults differ on purpose:
 #: - the library, `saliency_weights(mode=QEM_WEIGHT_MODE_LIBRARY)`: "paper", eq. 7 exactly as
@@ -21,7 +21,7 @@ DEFAULT_QUANTIZATION = "uniform"
 #: - the applications (`cchsal simplify --weight-mode`, the simplification experiment, Fig. 8):
 #:   QEM_WEIGHT_MODE_CLI, a bounded ramp on the saliency's rank (1 for the least salient
 #:   RANK_WEIGHT_START %, up to RANK_WEIGHT_CAP), the winner of
-#:   benchmarks/bench_simplify_detail.py (docs/results-simplification.md). Eq. 7 as written
+#:   benchmarks/bench_simplify_detail.py (benchmarks/log/results-simplification.md). Eq. 7 as written
 #:   ("paper") zeroes the quadric of every vertex with S = 0 and collapses half the bunny;
 #:   eq. 7 on S / mean(S) floored at 1 ("normalized") doubles plain QEM's Metro error.
 QEM_WEIGHT_MODE_LIBRARY = "paper"
@@ -31,7 +31,7 @@ QEM_WEIGHT_MODE = QEM_WEIGHT_MODE_CLI
 #: Where the merged vertex goes in `cchsal simplify`: "weighted" (the weighted quadric's
 #: minimiser, the paper's) or "plain" (the unweighted one's; weights reorder collapses only).
 #: "plain" with the QEM_HOLD tie-break is the winner of benchmarks/bench_simplify_detail.py
-#: with the regional default saliency (docs/results-simplification.md): "weighted" missed
+#: with the regional default saliency (benchmarks/log/results-simplification.md): "weighted" missed
 #: the overall goal on a CAD-like plate (1.36x plain QEM at 500 faces).
 QEM_PLACEMENT = "plain"
 #: ...while eq. 7 (`--weight-mode paper` or `normalized`) keeps the paper's placement, so that
@@ -44,11 +44,11 @@ QEM_PLACEMENT_EQ7 = "weighted"
 QEM_HOLD = 1e-6
 #: How far an edge collapse may turn the normal of a face that survives it, in degrees
 #: (`simplify(..., max_normal_turn=...)`, `cchsal simplify --max-normal-turn`):
-#: - the library: 90, SPEC 3's flip test, so that `simplify` is the paper's QEM by default
+#: - the library: 90, the flip test of docs/method.rst, section 'Weighted simplification', so that `simplify` is the paper's QEM by default
 #:   (and the paper experiments, which call it, are unchanged);
 #: - `cchsal simplify`, with or without weights (`--weights none` is the user's plain QEM and
 #:   the baseline of issue 12's goals): MAX_NORMAL_TURN_CLI, measured by
-#:   benchmarks/bench_simplify_detail.py (docs/results-simplification.md): at 90 degrees a
+#:   benchmarks/bench_simplify_detail.py (benchmarks/log/results-simplification.md): at 90 degrees a
 #:   collapse slides a vertex along a crease at zero quadric cost and turns a face by ~40
 #:   degrees, which made plain QEM 12-60x MeshLab's error on a CAD part;
 #: - `cchsal simplify --weight-mode paper` keeps MAX_NORMAL_TURN_EQ7 = 90 (the paper's).
@@ -57,7 +57,7 @@ MAX_NORMAL_TURN_CLI = 30.0
 MAX_NORMAL_TURN_EQ7 = 90.0
 #: `saliency_weights(mode="rank")`: W = 1 below the RANK_WEIGHT_START-th percentile of the
 #: saliency, rising linearly with the rank to RANK_WEIGHT_CAP at the most salient vertex.
-#: Measured in docs/results-simplification.md (benchmarks/bench_simplify_detail.py).
+#: Measured in benchmarks/log/results-simplification.md (benchmarks/bench_simplify_detail.py).
 RANK_WEIGHT_CAP = 10.0
 RANK_WEIGHT_START = 90.0
 #: ...scaled by min(1, reduction / RANK_FULL_REDUCTION) when the share of faces removed
@@ -66,16 +66,16 @@ RANK_FULL_REDUCTION = 0.5
 #: CCH settings behind `cchsal simplify --weights cch`: the saliency default, because the
 #: salient regions a user judges the result by are the default saliency's (an angle-defect,
 #: clipped saliency had a lower Metro error with "normalized" weights but kept the default
-#: saliency's regions worse, 1.34x plain QEM on a CAD part; docs/results-simplification.md).
+#: saliency's regions worse, 1.34x plain QEM on a CAD part; benchmarks/log/results-simplification.md).
 SIMPLIFY_CCH_CURVATURE = "auto"
 SIMPLIFY_CCH_QUANTIZATION = DEFAULT_QUANTIZATION
 #: Saliency method of the pipeline and the CLI (a key of cchsal.methods.METHODS).
 DEFAULT_METHOD = "cch"
 #: Regional CCH saliency (cchsal.regional): Gaussian spread sigma = SPREAD_FRACTION
-#: x the CCH radius, so the filter's 2-sigma ball is the CCH ball (docs/saliency-default.md).
+#: x the CCH radius, so the filter's 2-sigma ball is the CCH ball (benchmarks/log/saliency-default.md).
 SPREAD_FRACTION = 0.5
 #: Keypoints (cchsal.keypoints, `cchsal keypoints`): the non-maximum-suppression radius in
-#: point spacings. Measured in docs/keypoints.md: 3 spacings repeat best at 300 keypoints
+#: point spacings. Measured in benchmarks/log/keypoints.md: 3 spacings repeat best at 300 keypoints
 #: per 30k points.
 NMS_RADIUS_SPACINGS = 3.0
 #: Evaluation (cchsal.evaluate, `cchsal evaluate --top`): the share of the ground truth's
@@ -85,8 +85,8 @@ EVALUATE_TOP = 0.2
 # Where the library's and the command line's defaults differ on purpose, both are named here
 # (the weight modes above are the first such pair).
 #: `cchsal.register(init=...)`: None, ICP from where the clouds are (the paper's protocol,
-#: SPEC 5); `cchsal register --init`: "keypoints", FPFH + RANSAC at saliency keypoints first,
-#: because a user's two scans are in any pose (docs/keypoints.md).
+#: docs/method.rst, section 'Registration protocol'); `cchsal register --init`: "keypoints", FPFH + RANSAC at saliency keypoints first,
+#: because a user's two scans are in any pose (benchmarks/log/keypoints.md).
 REGISTRATION_INIT_LIBRARY = None
 REGISTRATION_INIT_CLI = "keypoints"
 #: `cchsal.simplify(weights=...)`: None, plain QEM (the function weights nothing it is not
@@ -101,7 +101,7 @@ RENDER_SCALAR_CLI = "saliency"
 #: may visit before a radius is refused (`cchsal.neighbors.check_pairs`): about 4 minutes per
 #: pass at the ~0.9e9 pairs/s of the CCH kernel on this project's 2-core machine (the
 #: regional default makes three passes), and 3.4x the 5.9e10 pairs of 10M points at the
-#: paper's r = 4 % / 4 (docs/scaling.md's largest run is 10M points at r = 1 %). 1M points in
+#: paper's r = 4 % / 4 (benchmarks/log/scaling.md's largest run is 10M points at r = 1 %). 1M points in
 #: a radius beyond the model (1e12 pairs: hours) are refused in a fraction of a second.
 #: The environment variable CCHSAL_MAX_PAIRS overrides it (a number; "inf" for no limit).
 MAX_PAIRS = 2e11

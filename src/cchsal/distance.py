@@ -4,7 +4,7 @@ One surface is sampled, on its vertices, along its edges and over its faces, and
 sample's exact distance to the other surface is measured; this is done in both
 directions. The paper's Fig. 11 reports the maximum (Hausdorff) and the mean distance
 between the original and the simplified mesh as a fraction of the original's bounding-box
-diagonal (SPEC section 4).
+diagonal (docs/method.rst, section 'Metro error').
 """
 
 from __future__ import annotations

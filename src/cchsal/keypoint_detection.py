@@ -9,7 +9,7 @@ passes (``saliency=``).
 
 Scales come from the data: :func:`point_spacing` is the median distance from a point to
 its nearest neighbor, and the suppression radius defaults to
-:data:`NMS_RADIUS_SPACINGS` spacings. docs/keypoints.md measures the choice with Tombari
+:data:`NMS_RADIUS_SPACINGS` spacings. benchmarks/log/keypoints.md measures the choice with Tombari
 et al.'s repeatability protocol (``benchmarks/bench_keypoints.py``) and says what it trades
 away: a small suppression radius repeats best but packs keypoints closer together.
 
@@ -48,7 +48,7 @@ __all__ = [
 ]
 
 # The default non-maximum-suppression radius, NMS_RADIUS_SPACINGS point spacings
-# (:func:`point_spacing`), is cchsal.defaults.NMS_RADIUS_SPACINGS (measured in docs/keypoints.md).
+# (:func:`point_spacing`), is cchsal.defaults.NMS_RADIUS_SPACINGS (measured in benchmarks/log/keypoints.md).
 #: Gaussian smoothing is truncated at this many standard deviations.
 SMOOTHING_TRUNCATE = 3.0
 #: When fewer than ``count`` maxima exist, the radius shrinks by this factor per step.
@@ -296,7 +296,7 @@ def keypoints(
         when that keeps none).
     smoothing : float, optional
         Gaussian-smooth the field with this standard deviation (model units) first.
-        Default none: smoothing measured worse on every model (docs/keypoints.md).
+        Default none: smoothing measured worse on every model (benchmarks/log/keypoints.md).
     options : dict, optional
         Keyword options of the saliency method.
     return_response : bool
@@ -397,7 +397,7 @@ def keypoints(
 
 # --------------------------------------------------------------------------- coarse registration
 
-#: Coarse registration scales, in point spacings of the target (docs/keypoints.md):
+#: Coarse registration scales, in point spacings of the target (benchmarks/log/keypoints.md):
 #: normals from a ball of NORMAL_RADIUS_SPACINGS, FPFH over FEATURE_RADIUS_SPACINGS,
 #: RANSAC inliers within INLIER_DISTANCE_SPACINGS.
 NORMAL_RADIUS_SPACINGS = 6.0

@@ -1,6 +1,6 @@
 """Mesh saliency of Lee, Varshney and Jacobs (2005), the paper's baseline [1].
 
-Exactly SPEC.md section 2:
+Exactly docs/method.rst, section 'Lee mesh saliency':
 
 * ``eps = 0.003 x`` bounding-box diagonal (:data:`cchsal.defaults.LEE_EPS_FRACTION`),
   scales ``sigma_s = s * eps`` for ``s`` in ``(2, 3, 4, 5, 6)``;
@@ -25,7 +25,7 @@ inner weight is the fourth power of the outer one, ``exp(-d^2 / (2 sigma^2)) =
 exp(-d^2 / (8 sigma^2))^4``. All scales share one traversal at the largest radius: the
 neighbors of the largest ball are gathered once per center and compacted to each smaller
 ball in turn (on the 60k-triangle bunny 2x faster than one traversal per scale, with one
-grid or one grid per scale: docs/table1.md). The local-maximum test is a second traversal
+grid or one grid per scale: benchmarks/log/table1.md). The local-maximum test is a second traversal
 at ``sigma_max``. Time O(neighbor pairs within ``4 sigma``, summed over the scales),
 memory O(n) per scale; no pair is stored.
 
@@ -256,7 +256,7 @@ def _check_grid(grid: RadiusGrid, n: int, needed: float):
 
 
 def lee_default_eps(points) -> float:
-    """Lee et al.'s ``eps``: 0.3 % of the bounding-box diagonal (SPEC §2).
+    """Lee et al.'s ``eps``: 0.3 % of the bounding-box diagonal (docs/method.rst, section 'Lee mesh saliency').
 
     Parameters
     ----------
@@ -331,7 +331,7 @@ def local_maxima(points, values, sigmas, *, tolerance: float = 0.0, grid: Radius
     -------
     is_max : (m, n) bool
         ``values[k, i] + tolerance >= values[k, j]`` for every ``j`` with
-        ``|x_i - x_j| <= sigmas[k]`` (closed ball: SPEC §2 says "within distance sigma").
+        ``|x_i - x_j| <= sigmas[k]`` (closed ball: docs/method.rst, section 'Lee mesh saliency' says "within distance sigma").
         Ties are all maxima.
     """
     points = as_points(points)
@@ -434,7 +434,7 @@ def lee_saliency(points, mean_curvature, *, eps=None, scales=LEE_SCALES) -> np.n
 
     Notes
     -----
-    SPEC §2, with the points it leaves open fixed as follows: the Gaussian balls are open
+    docs/method.rst, section 'Lee mesh saliency', with the points it leaves open fixed as follows: the Gaussian balls are open
     (``|x - v| < 2 sigma``), the local-maximum ball is closed (``<= sigma``), a constant
     ``S_s`` contributes 0, and of several vertices sharing the global maximum only the
     first by index is left out of the mean of the local maxima (see :func:`suppress`).

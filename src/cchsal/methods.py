@@ -191,7 +191,7 @@ def cch(
     The paper's histogram (same curvature, radius, bins and quantization as
     :func:`cch_paper`), then the mean self-information ``-log P`` of each point's bin pairs
     over its ball, spread by a Gaussian of ``sigma = spread x radius``
-    (:func:`cchsal.regional.regional_cch_saliency`; measured in docs/saliency-default.md).
+    (:func:`cchsal.regional.regional_cch_saliency`; measured in benchmarks/log/saliency-default.md).
 
     Parameters
     ----------
@@ -239,7 +239,7 @@ def cch_paper(
     clip_percentiles=CLIP_PERCENTILES,
     settings: CCHSettings | None = None,
 ) -> SaliencyResult:
-    """CCH saliency exactly as the paper (SPEC §1, eqs. 1–5) of Gaussian curvature: ``"cch-paper"``.
+    """CCH saliency exactly as the paper (docs/method.rst, section 'CCH saliency', eqs. 1–5) of Gaussian curvature: ``"cch-paper"``.
 
     :func:`cchsal.cch.cch_saliency` with the pipeline's defaults (radius 4 % of the bbox
     diagonal, ``bins_for(n)`` bins, uniform quantization), bit for bit the default of
@@ -298,7 +298,7 @@ def _check_lee_balls(points, eps, scales) -> None:
 
 
 def lee(points, faces=None, *, curvature="auto", eps: float | None = None, scales=LEE_SCALES) -> SaliencyResult:
-    """Mesh saliency of Lee, Varshney and Jacobs 2005 (SPEC §2) of mean curvature.
+    """Mesh saliency of Lee, Varshney and Jacobs 2005 (docs/method.rst, section 'Lee mesh saliency') of mean curvature.
 
     Parameters
     ----------
@@ -423,11 +423,11 @@ METHODS: dict[str, Method] = {
             "regional CCH saliency (the default): the paper's histogram, mean -log P of each point's bin pairs, "
             "Gaussian spread over the ball",
             curvature="gaussian", curvature_methods=GAUSSIAN_ESTIMATORS,
-            reference="Wei, Gao, Ji, Chen, IEEE Access; Lee et al. 2005 for the spread; docs/saliency-default.md",
+            reference="Wei, Gao, Ji, Chen, IEEE Access; Lee et al. 2005 for the spread; benchmarks/log/saliency-default.md",
         ),
         Method(
             "cch-paper", cch_paper,
-            "curvature co-occurrence histogram saliency exactly as the paper (eqs. 1-5, SPEC §1)",
+            "curvature co-occurrence histogram saliency exactly as the paper (eqs. 1-5)",
             curvature="gaussian", curvature_methods=GAUSSIAN_ESTIMATORS,
             reference="Wei, Gao, Ji, Chen, IEEE Access (the paper)",
         ),

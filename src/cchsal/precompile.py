@@ -3,7 +3,7 @@
 numba compiles a ``cache=True`` kernel on its first call, once per type signature, and
 keeps the machine code in its cache folder (``NUMBA_CACHE_DIR``, else ``__pycache__``
 beside the package, else a per-user folder). The first ``cchsal saliency`` after an
-install therefore spends most of its time compiling (docs/benchmarks/kernels.rst). For a
+install therefore spends most of its time compiling (benchmarks/log/benchmarks/kernels.rst). For a
 container or CI image, :func:`compile_kernels` does that work once, at build time: it runs
 the pipelines on the shipped cow (2,903 vertices) and on a cloud made from it, each on
 inputs small enough to take a fraction of a second once compiled, so that every kernel a

@@ -1,6 +1,6 @@
 """Regional CCH saliency: cchsal's default, measured against the paper's eqs. 3-5.
 
-The paper (SPEC §1) scores a point by ``S_i = sum_{j in B(i)} Pbar[b_i, b_j]`` with
+The paper (docs/method.rst, section 'CCH saliency') scores a point by ``S_i = sum_{j in B(i)} Pbar[b_i, b_j]`` with
 ``Pbar = T - P`` on the bin pairs rarer than ``T = 1 / nnz(P)`` and 0 elsewhere (eq. 3).
 That zeroes every point whose pairs are all common (55 % of the bunny), and what remains
 is speckled. :func:`regional_cch_saliency` keeps the paper's histogram (eqs. 1-2: the same
@@ -16,7 +16,7 @@ curvature, bins, radius and quantization) and changes the two steps after it:
    ``r / 2``, so the filter's ball is the CCH ball itself). Isolated specks, most of them
    noise, become regions.
 
-docs/saliency-default.md holds the measurements behind each choice (bump precision
+benchmarks/log/saliency-default.md holds the measurements behind each choice (bump precision
 under noise, stability under resampling and noise, share of zeros, renders, time) and the
 candidates that lost. The paper's pipeline stays available unchanged:
 ``cchsal.saliency(..., method="cch-paper")`` is :func:`cchsal.cch.cch_saliency`.

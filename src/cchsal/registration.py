@@ -1,4 +1,4 @@
-"""Point-to-point ICP registration and the paper's registration protocol (III-B, SPEC 5).
+"""Point-to-point ICP registration and the paper's registration protocol (III-B, docs/method.rst, section 'Registration protocol').
 
 The paper judges a saliency by what it is good for: keep ``P %`` of the points chosen by
 their saliency (:mod:`cchsal.sampling`), rotate that subset, and let ICP register it back
@@ -10,7 +10,7 @@ each piece usable alone:
   ICP through small_gicp (``pip install 'cchsal[register]'``); both return an
   :class:`ICPResult`;
 - the protocol: :func:`rotation_about_axis`, :func:`rotation_angle_deg`,
-  :func:`registration_errors` and :func:`registration_trial` (SPEC.md section 5).
+  :func:`registration_errors` and :func:`registration_trial` (docs/method.rst, section 'Registration protocol').
 
 The samplers used to live here; they are re-exported from :mod:`cchsal.sampling` so that
 ``from cchsal.registration import sample_by_saliency`` keeps working.
@@ -47,7 +47,7 @@ from cchsal.sampling import (  # noqa: F401 - re-exported for the module's old u
 
 #: Named initial guesses of :func:`register`.
 REGISTRATION_INITS = ("identity", "keypoints")
-#: Default axis of the registration protocol (SPEC 5), normalized where it is used.
+#: Default axis of the registration protocol (docs/method.rst, section 'Registration protocol'), normalized where it is used.
 REGISTRATION_AXIS = (1.0, 1.0, 1.0)
 #: ICP stops when one iteration changes the rotation by less than this (degrees) and the
 #: translation by less than ICP_TRANSLATION_EPSILON_FRACTION of the target's bbox diagonal.
@@ -130,7 +130,7 @@ def rotation_about_axis(axis, angle_deg, center=None) -> np.ndarray:
         Angle in degrees.
     center : (3,) float, optional
         A point on the axis; the origin if omitted. The protocol uses the centroid of the
-        cloud (SPEC 5).
+        cloud (docs/method.rst, section 'Registration protocol').
 
     Returns
     -------
@@ -380,7 +380,7 @@ def register(
         identity (the paper's protocol). ``"keypoints"``: a global registration from any
         pose first, FPFH descriptors at saliency keypoints matched by RANSAC
         (:func:`cchsal.keypoint_detection.coarse_register`, needs the ``keypoints`` extra), then ICP
-        from there; docs/keypoints.md measures it.
+        from there; benchmarks/log/keypoints.md measures it.
     max_iterations : int
         Iteration cap (default 100).
     max_correspondence_distance : float, optional
@@ -492,7 +492,7 @@ def _warn_on_poor_overlap(source, target, transform) -> None:
 
 
 def registration_errors(source_original, transform_true, transform_est, *, source=None, diagonal=None) -> dict:
-    """Errors of an estimated registration against the ground truth (SPEC 5).
+    """Errors of an estimated registration against the ground truth (docs/method.rst, section 'Registration protocol').
 
     The protocol moves the kept points ``v_i`` by a known rigid transform ``T``
     (``v'_i = T v_i``, plus noise in the harder variant) and estimates ``T̂`` mapping ``V'``
@@ -598,7 +598,7 @@ def registration_trial(
     max_iterations: int = ICP_MAX_ITERATIONS,
     max_correspondence_distance=None,
 ) -> dict:
-    """One run of the paper's registration protocol (eq. 6, SPEC 5).
+    """One run of the paper's registration protocol (eq. 6, docs/method.rst, section 'Registration protocol').
 
     ``V' = R_θ · D(V)`` (+ Gaussian noise): the kept points are rotated by ``angle_deg``
     about ``axis`` through the centroid of all points, then ICP registers ``V'`` onto the

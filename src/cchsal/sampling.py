@@ -92,7 +92,7 @@ def sample_by_saliency(saliency, fraction, *, mode: str = "weighted", rng=None) 
         Fraction of the points to keep, in (0, 1]; exactly :func:`sample_count` points
         (``round(fraction * n)``, at least 1) are returned.
     mode : {"weighted", "top"}
-        ``"weighted"`` (default, SPEC 5): sampling without replacement with probability
+        ``"weighted"`` (default, docs/method.rst, section 'Registration protocol'): sampling without replacement with probability
         proportional to saliency; ``"top"``: the most salient points.
     rng : int, numpy.random.Generator or None
         Seed or generator for ``"weighted"`` (unused by ``"top"``). The same seed gives
@@ -179,7 +179,7 @@ def sample_by_saliency(saliency, fraction, *, mode: str = "weighted", rng=None) 
 
 
 def sample_uniform(n, fraction, rng=None) -> np.ndarray:
-    """Keep a uniformly random fraction of ``n`` points: the random baseline of SPEC 5.
+    """Keep a uniformly random fraction of ``n`` points: the random baseline of docs/method.rst, section 'Registration protocol'.
 
     Parameters
     ----------

@@ -1,6 +1,6 @@
 """Quadric error metric edge-collapse simplification, optionally saliency-weighted.
 
-Garland and Heckbert's QEM (1997) as SPEC section 3 pins it, with the per-vertex weights
+Garland and Heckbert's QEM (1997) as docs/method.rst, section 'Weighted simplification' pins it, with the per-vertex weights
 of the paper's eq. 7 (Wei et al., section III-C; Lee et al. 2005 use the same scheme):
 
 * every vertex starts with the sum of the plane quadrics of its incident faces, plus a
@@ -42,7 +42,7 @@ __all__ = ["PLACEMENTS", "WEIGHT_MODES", "rank_reduction", "saliency_weights", "
 #: so that a vertex quadric measures squared distance integrated over its faces rather
 #: than counted per triangle. "unit" gives every face weight 1 (the 1997 paper's first
 #: form); "area_squared" weights by the squared area, which is what MeshLab's
-#: unnormalized face normals amount to. docs/bench-simplify.md compares the three.
+#: unnormalized face normals amount to. benchmarks/log/bench-simplify.md compares the three.
 PLANE_WEIGHTING = "area"
 _PLANE_WEIGHTINGS = ("area", "unit", "area_squared")
 #: Weight of the boundary-constraint planes relative to a face plane: a boundary edge of
@@ -54,7 +54,7 @@ BOUNDARY_WEIGHT = 100.0
 #: direction of the quadric and the endpoint/midpoint fallback is safer.
 PLACEMENT_CONDITION_MAX = 1e4
 #: A collapse is rejected when a surviving face's normal turns by more than 90 degrees
-#: (cosine below this), i.e. the face flips: SPEC 3's test, ``max_normal_turn=90``.
+#: (cosine below this), i.e. the face flips: the test of docs/method.rst, section 'Weighted simplification', ``max_normal_turn=90``.
 FLIP_COSINE_MIN = 0.0
 #: ...or when a surviving face becomes a sliver: twice its area below this fraction of
 #: the sum of its squared edge lengths (an equilateral triangle has about 0.29).
@@ -151,7 +151,7 @@ def saliency_weights(saliency, *, lam=None, alpha_percentile=None, mode=QEM_WEIG
     the inverted PMF (eq. 3) is 0 for the whole ball, which is about half of the bunny's
     vertices with the default curvature and uniform quantization; then ``alpha = 0`` too,
     every vertex is "salient", and the zero-weight half of the model collapses into a
-    few large triangles (docs/results-simplification.md measures it).
+    few large triangles (benchmarks/log/results-simplification.md measures it).
 
     *Normalized.* Dividing by the mean makes the weights independent of the units of
     the saliency (CCH values are around 1e-5, Lee's around 0.1), so that a weight of 1
@@ -160,14 +160,14 @@ def saliency_weights(saliency, *, lam=None, alpha_percentile=None, mode=QEM_WEIG
     ``lam`` times their relative saliency, which is unbounded: on the bunny the largest
     weight is in the thousands, and a merged vertex carries the sum, so the salient
     regions hold far more faces than they need and the rest of the surface pays (twice
-    plain QEM's Metro error; docs/results-simplification.md).
+    plain QEM's Metro error; benchmarks/log/results-simplification.md).
 
     *Rank.* Only the order of the saliency values matters, so the weights do not depend
     on their units, on outliers or on how many are exactly 0 (ties share the lowest
     rank of their group; when every value is equal all weights are 1, plain QEM). The
     cap bounds how much a salient vertex can hold back its collapses. The default cap
     and start were chosen by benchmarks/bench_simplify_detail.py
-    (docs/results-simplification.md).
+    (benchmarks/log/results-simplification.md).
 
     References
     ----------
@@ -936,7 +936,7 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
     max_normal_turn : float, optional
         Largest angle, in degrees, by which a collapse may turn the normal of a face that
         survives it, in (0, 90]; a collapse that turns any face further is rejected.
-        Default :data:`cchsal.defaults.MAX_NORMAL_TURN_LIBRARY` = 90, SPEC 3's flip test
+        Default :data:`cchsal.defaults.MAX_NORMAL_TURN_LIBRARY` = 90, the flip test of docs/method.rst, section 'Weighted simplification'
         (the paper's QEM, bit for bit); ``cchsal simplify`` uses
         :data:`cchsal.defaults.MAX_NORMAL_TURN_CLI` (see Notes). Values above 90 would let
         faces fold over and are refused.
@@ -1004,7 +1004,7 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
     ``1e-3 e sqrt((W - 1) / W)`` would, less than a thousandth of an edge: it reorders
     only collapses whose plane cost is nearly zero. It never places vertices (the plain
     quadric does), and a vertex with ``W <= 1`` gets none.
-    (docs/results-simplification.md measures it.)
+    (benchmarks/log/results-simplification.md measures it.)
 
     *Normal turn.* Plane quadrics only hold the planes of the input faces a vertex has
     gathered, so a collapse can slide a vertex along a crease at zero cost while it
@@ -1013,7 +1013,7 @@ def simplify(points, faces, *, target_faces, weights=None, placement="weighted",
     booleans such collapses made our plain QEM 12-60x MeshLab's error;
     a bound well below 90 degrees (``cchsal simplify``'s
     :data:`cchsal.defaults.MAX_NORMAL_TURN_CLI`) rejects them
-    (docs/results-simplification.md measures it). A stricter bound rejects more
+    (benchmarks/log/results-simplification.md measures it). A stricter bound rejects more
     collapses, so a very low one may stop the simplification above ``target_faces``
     (with the warning below).
 

@@ -4,7 +4,7 @@
 ball of ``cutoff x sigma``: ``G(v) = sum f(x) w / sum w``, ``w = exp(-|x - v|^2 / (2
 sigma^2))``, ``v`` itself included. It is the filter Lee, Varshney and Jacobs (2005) apply
 to mean curvature, applied here to a saliency field to turn isolated specks into regions
-(docs/saliency-default.md measures why). Like every kernel of cchsal it walks the one
+(benchmarks/log/saliency-default.md measures why). Like every kernel of cchsal it walks the one
 neighbor grid of :mod:`cchsal.neighbors`: time O(neighbor pairs), memory O(n), no pair
 stored. The sums are fixed-point integers (:func:`fixed_point_bits`), exact in any order,
 so each unordered pair is visited once and credited to both ends, and the result does not

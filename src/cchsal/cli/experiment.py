@@ -134,7 +134,7 @@ def add_experiment_methods(experiments) -> None:
         ),
         examples=(
             "examples:\n"
-            "  cchsal experiment methods --out docs                  # docs/methods.md, tens of minutes\n"
+            "  cchsal experiment methods --out benchmarks/log        # benchmarks/log/methods.md, tens of minutes\n"
             "  cchsal experiment methods --quick --out /tmp/methods  # smaller shapes, the cow only"
         ),
     )  # fmt: skip

@@ -26,7 +26,7 @@ def add_saliency(sub) -> None:
         help="compute the saliency of a mesh or point cloud",
         description=(
             "Compute saliency per vertex and write it out. The default, --method cch, is the regional CCH "
-            "(docs/saliency-default.md); --method cch-paper is the paper's CCH exactly (SPEC §1)."
+            "(benchmarks/log/saliency-default.md); --method cch-paper is the paper's CCH exactly (docs/method.rst, section 'CCH saliency')."
         ),
         examples=(
             "examples:\n"

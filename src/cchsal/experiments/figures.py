@@ -1,4 +1,4 @@
-"""The paper's Figs. 1–8 (SPEC §6), each drawn by one function into a PNG.
+"""The paper's Figs. 1–8 (docs/method.rst, section "The paper's figures"), each drawn by one function into a PNG.
 
 Every ``figure_<n>(out_dir, *, quick=False, ...)`` computes what the figure shows with
 the library (:mod:`cchsal.pipeline`, :mod:`cchsal.cch`, :mod:`cchsal.simplification`,
@@ -619,7 +619,7 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
     simplified by CCH-weighted QEM (:func:`cchsal.simplification.simplify` with
     :func:`cchsal.simplification.saliency_weights` in the package's ``QEM_WEIGHT_MODE_CLI``, eq. 7
     on S / mean(S) floored at 1: eq. 7 as written collapses the zero-saliency half of the
-    bunny, docs/results-simplification.md) to 5 % of its faces — "95 %
+    bunny, benchmarks/log/results-simplification.md) to 5 % of its faces — "95 %
     simplified" read as 95 % of the faces removed — drawn with its edges.
 
     Parameters

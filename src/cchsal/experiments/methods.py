@@ -1,4 +1,4 @@
-"""``cchsal experiment methods``: every saliency method side by side (docs/methods.md).
+"""``cchsal experiment methods``: every saliency method side by side (benchmarks/log/methods.md).
 
 One table, :data:`ROWS`, lists what is compared: a label, a key of
 :data:`cchsal.methods.METHODS` and the options passed to it. Adding a variant (a new

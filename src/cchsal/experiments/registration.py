@@ -2,10 +2,10 @@
 
 For each model ``V`` and kept fraction ``P``: choose ``D(V)`` by a sampler, rotate it by
 θ about an axis through the centroid (eq. 6), register it back onto all of ``V`` with
-point-to-point ICP from the identity, and score the estimate (SPEC 5). Samplers:
+point-to-point ICP from the identity, and score the estimate (docs/method.rst, section 'Registration protocol'). Samplers:
 
 - ``cch``: CCH saliency (the pipeline's default curvature and quantization), weighted
-  sampling without replacement (SPEC 5's default);
+  sampling without replacement (the default of docs/method.rst, section 'Registration protocol');
 - ``cch[<curvature>,<quantization>]``: CCH with each curvature estimator
   (``angle_defect``, ``quadric``) and quantization (``uniform``, ``clipped``); a variant
   whose saliency is identical to the default's is not run twice (recorded in the notes);
@@ -24,7 +24,7 @@ spread over trials includes both the axis and the random draw of the sample.
 Outputs in ``out_dir``: ``registration_trials.csv`` (one row per ICP run),
 ``registration_summary.csv`` (mean and standard deviation per setting),
 ``registration_failures.csv`` (where each sampler starts to fail), ``registration_tables.md``
-(the tables of docs/results-registration.md), ``fig9_registration.png`` (RMSE and Δθ
+(the tables of benchmarks/log/results-registration.md), ``fig9_registration.png`` (RMSE and Δθ
 against P from 50 % to 90 %, the layout of the paper's Fig. 9) and
 ``registration_sweep.png`` (residual angle and RMSE over the whole range of P, clean and
 hard).

@@ -43,7 +43,7 @@ PAPER = {
     "FIGURE 11. Metro [21] to evaluate the geometric errors. First column: Max geometric errors. Second "
     "column: Mean geometric errors. (a) Cow. (b) Bunny.",
     "methods": "Not in the paper, which compares with Lee [1] only: every saliency method of cchsal on the same "
-    "inputs (docs/methods.md).",
+    "inputs (benchmarks/log/methods.md).",
     "table1": "TABLE 1. Computation efficiency comparison (sec). Triangles 10k / 20k / 30k / 40k / 50k / 60k; "
     "model in [1]: 5.88 / 9.59 / 16.71 / 201.53 / 1450.91 / 13824.85; ours: 4.38 / 7.23 / 11.02 / 15.03 / "
     "19.43 / 24.39.",

@@ -4,7 +4,7 @@ Each model is simplified by Garland-Heckbert QEM (:func:`cchsal.simplification.s
 without weights ("QEM"), with eq. 7 weights from Lee et al. 2005 saliency ("Lee-QEM")
 and with eq. 7 weights from CCH saliency ("CCH-QEM"), to each target face count, and
 the result is measured against the original with Metro (:func:`cchsal.distance.metro`,
-both ways, as fractions of the original's bounding-box diagonal; SPEC 4).
+both ways, as fractions of the original's bounding-box diagonal; docs/method.rst, section 'Metro error').
 
 What is run, per model and target:
 
@@ -107,7 +107,7 @@ CCH_VARIANTS = (
 WEIGHT_MODES = ("paper", "normalized", "rank")
 #: The mode the Fig. 10/11 outputs call "Lee-QEM" and "CCH-QEM", and the CLI's default:
 #: eq. 7 as written collapses the zero-saliency half of the bunny and the horse (see the
-#: module notes and docs/results-simplification.md).
+#: module notes and benchmarks/log/results-simplification.md).
 DEFAULT_WEIGHT_MODE = QEM_WEIGHT_MODE_CLI
 #: Other weight schemes measured at FIG10_TARGET in a full run, name -> description; the
 #: evidence for choosing "normalized" (floor 1) among them.

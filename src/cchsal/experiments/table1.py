@@ -23,7 +23,7 @@ A separate subprocess with an empty numba cache measures the cold compile.
     python -m cchsal.experiments.table1 [--repeats 3] [--out table1.md] [--only bunny-10k ...]
 
 ``cchsal reproduce`` runs it through :func:`run_table1` (``--quick``: three sizes, one
-repeat); ``benchmarks/table1.py`` is the same with ``--out docs/table1.md``. The inputs
+repeat); ``benchmarks/table1.py`` is the same with ``--out benchmarks/log/table1.md``. The inputs
 are made with pymeshlab (``pip install 'cchsal[table1]'``). The generated part of
 ``--out`` sits between the markers below; text outside them is kept.
 """
@@ -280,7 +280,7 @@ def measure(path: str, repeats: int) -> dict:
 
 
 def lee_strategies(path: str, repeats: int) -> dict:
-    """Gaussian-difference time of three ways to serve Lee's five scales (SPEC §2)."""
+    """Gaussian-difference time of three ways to serve Lee's five scales (docs/method.rst, section 'Lee mesh saliency')."""
     from cchsal._validate import bbox_diagonal
     from cchsal.curvature import mean_curvature
     from cchsal.defaults import LEE_EPS_FRACTION, LEE_SCALES
