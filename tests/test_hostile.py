@@ -215,7 +215,13 @@ def test_file_system_errors_exit_1(tmp_path, monkeypatch, capsys):
     source.write_text("\n".join(" ".join(map(repr, p)) for p in POINTS.tolist()) + "\n")
     out = tmp_path / "out.npy"
 
+    real_replace = os.replace
+
     def refuse(src, dst):
+        # only the run's own output: numba's cache writes (a kernel compiled during this
+        # call) go through os.replace too and must not see the refusal
+        if os.path.dirname(os.path.abspath(dst)) != str(tmp_path):
+            return real_replace(src, dst)
         raise PermissionError(errno.EPERM, "Operation not permitted", str(dst))
 
     monkeypatch.setattr(os, "replace", refuse)

@@ -142,7 +142,13 @@ def test_an_immutable_target_is_named_not_the_temporary_file(mesh_file, tmp_path
     """os.replace reports the temporary file first: the message named '.s.npy.<hex>.tmp'."""
     out = tmp_path / "s.npy"
 
+    real_replace = os.replace
+
     def refuse(src, dst):
+        # only the run's own output: numba's cache writes (a kernel compiled during this
+        # call) go through os.replace too and must not see the refusal
+        if os.path.dirname(os.path.abspath(dst)) != str(tmp_path):
+            return real_replace(src, dst)
         raise PermissionError(errno.EPERM, "Operation not permitted", str(src), str(dst))
 
     monkeypatch.setattr(os, "replace", refuse)
