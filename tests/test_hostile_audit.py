@@ -364,7 +364,9 @@ def test_an_interrupt_stops_the_kernel_threads_at_the_next_task():
         if start == 0:  # the first task sends it: no timer that a loaded machine could delay
             os.kill(os.getpid(), signal.SIGINT)
         interrupted.wait(120)  # no task ends before the main thread has the interrupt
-        time.sleep(0.2)
+        # a long task, so that even a main thread starved for seconds by a loaded machine
+        # stops the pool long before the 20 calls of the bound (failed once at 0.2 s, load 10)
+        time.sleep(1.0)
 
     previous = signal.signal(signal.SIGINT, handler)
     try:
