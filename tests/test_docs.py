@@ -134,8 +134,8 @@ def _user_pages() -> list[Path]:
     return pages
 
 
-#: Owned by issue 22 (its own campaign log is being moved out); checked once it is clean.
-NOT_YET_CHECKED = {DOCS / "reliability.md"}
+#: Every user page is checked (the reliability campaigns' bookkeeping is in benchmarks/log/).
+NOT_YET_CHECKED: set = set()
 
 
 def test_the_helper_finds_hashes_and_loads():
