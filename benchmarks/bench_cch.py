@@ -53,18 +53,18 @@ def peak_rss_mb() -> float:
 
 
 def run_ours(n: int, repeats: int) -> dict:
-    from cchsal.cch import cch_saliency, default_radius
+    from cchsal.cch import cch_paper_saliency, default_radius
     from cchsal.neighbors import neighbor_counts
 
     points, curvature = make_cloud(n)
     radius = default_radius(points)
     t0 = time.perf_counter()
-    cch_saliency(points[:200], curvature[:200], radius=radius)  # JIT / cache load
+    cch_paper_saliency(points[:200], curvature[:200], radius=radius)  # JIT / cache load
     compile_s = time.perf_counter() - t0
     times = []
     for _ in range(repeats):
         t0 = time.perf_counter()
-        cch_saliency(points, curvature, radius=radius)
+        cch_paper_saliency(points, curvature, radius=radius)
         times.append(time.perf_counter() - t0)
     pairs = int(neighbor_counts(points, radius).sum())
     return dict(pairs=pairs, median=float(np.median(times)), compile=compile_s, rss=peak_rss_mb())

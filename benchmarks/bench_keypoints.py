@@ -188,8 +188,8 @@ def main(argv=None) -> int:
                 t_field = time.perf_counter() - t0
                 for nms in args.nms:
                     t0 = time.perf_counter()
-                    kp_first = keypoints(first, field_first, count=args.count, radius=nms * spacing)
-                    kp_second = keypoints(second, field_second, count=args.count, radius=nms * spacing_second)
+                    kp_first = keypoints(first, saliency=field_first, count=args.count, radius=nms * spacing)
+                    kp_second = keypoints(second, saliency=field_second, count=args.count, radius=nms * spacing_second)
                     report(f"cchsal:{method} nms {nms:g}", kp_first, kp_second, t_field + time.perf_counter() - t0)
             t0 = time.perf_counter()
             kp_first = iss_keypoints(first, spacing, args.count)

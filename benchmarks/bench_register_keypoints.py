@@ -97,7 +97,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
 
     from cchsal.keypoint_detection import coarse_register, keypoints, point_spacing
-    from cchsal.register import register
+    from cchsal.registration import register
 
     commit = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
     print(

@@ -32,7 +32,7 @@ from scipy.stats import rankdata
 
 import cchsal
 from cchsal import data, synthetic
-from cchsal.cch import cch_saliency
+from cchsal.cch import cch_paper_saliency
 from cchsal.curvature import auto_radius, gaussian_curvature, mean_curvature, principal_curvatures
 from cchsal.lee import TIE_TOLERANCE, lee_saliency, local_maxima, suppress
 from cchsal.regional import cooccurrence_sum, pair_information, regional_cch_saliency
@@ -55,7 +55,7 @@ def multiscale(points, k, fractions=(0.02, 0.04, 0.08), spread=0.5):
     """CCH at several radii, each spread, combined as Lee et al. combine scales."""
     d = diagonal(points)
     radii = [f * d for f in fractions]
-    maps = [gaussian_smooth(points, cch_saliency(points, k, radius=r), spread * r) for r in radii]
+    maps = [gaussian_smooth(points, cch_paper_saliency(points, k, radius=r), spread * r) for r in radii]
     maps = np.array([normalized(m) for m in maps])
     is_max = local_maxima(points, maps, np.array(radii), tolerance=TIE_TOLERANCE)
     return sum(suppress(maps[i], is_max[i]) for i in range(len(radii)))
@@ -72,13 +72,13 @@ def candidates(points, faces):
     """name -> function(points, faces, K) giving a per-point field (K: the default curvature)."""
     r = lambda p: 0.04 * diagonal(p)  # noqa: E731
     return {
-        "paper (cch-paper)": lambda p, f, k: cch_saliency(p, k),
-        "paper, clipped": lambda p, f, k: cch_saliency(p, k, quantization="clipped"),
-        "paper, rank bins": lambda p, f, k: cch_saliency(p, rankdata(k)),
-        "paper + spread r/4": lambda p, f, k: gaussian_smooth(p, cch_saliency(p, k), 0.25 * r(p)),
-        "paper + spread r/2": lambda p, f, k: gaussian_smooth(p, cch_saliency(p, k), 0.5 * r(p)),
-        "paper + spread r": lambda p, f, k: gaussian_smooth(p, cch_saliency(p, k), r(p)),
-        "paper, curvature ball 2x": lambda p, f, k: cch_saliency(
+        "paper (cch-paper)": lambda p, f, k: cch_paper_saliency(p, k),
+        "paper, clipped": lambda p, f, k: cch_paper_saliency(p, k, quantization="clipped"),
+        "paper, rank bins": lambda p, f, k: cch_paper_saliency(p, rankdata(k)),
+        "paper + spread r/4": lambda p, f, k: gaussian_smooth(p, cch_paper_saliency(p, k), 0.25 * r(p)),
+        "paper + spread r/2": lambda p, f, k: gaussian_smooth(p, cch_paper_saliency(p, k), 0.5 * r(p)),
+        "paper + spread r": lambda p, f, k: gaussian_smooth(p, cch_paper_saliency(p, k), r(p)),
+        "paper, curvature ball 2x": lambda p, f, k: cch_paper_saliency(
             p, gaussian_curvature(p, f, radius=2 * auto_radius(p))
         ),
         "multi-scale 2/4/8 % + spread": lambda p, f, k: multiscale(p, k),
@@ -204,12 +204,12 @@ def part_d(n, repeats):
     k = gaussian_curvature(points)
     # warm the numba caches outside the timings
     small = points[:2000]
-    cch_saliency(small, k[:2000])
+    cch_paper_saliency(small, k[:2000])
     regional_cch_saliency(small, k[:2000])
     timings = {}
     for _ in range(repeats):
         for name, fn in (
-            ("paper (cch-paper)", lambda: cch_saliency(points, k)),
+            ("paper (cch-paper)", lambda: cch_paper_saliency(points, k)),
             ("information + spread r/2 (default)", lambda: regional_cch_saliency(points, k)),
         ):
             t0 = time.perf_counter()

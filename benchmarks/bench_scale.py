@@ -5,7 +5,7 @@ weighted, seed 0) and written to a work directory as ``points.npy`` (plus ``curv
 with ``--curvature given``: a smooth function of position, as in bench_cch.py). Every
 measurement runs in its own subprocess, so that its peak RSS is its own:
 
-* ``single``: ``cch_saliency(points, curvature, radius=...)`` on the points read into memory
+* ``single``: ``cch_paper_saliency(points, curvature, radius=...)`` on the points read into memory
   (numba on every core), for the sizes in ``--single-sizes``;
 * ``tiled``: :func:`cchsal.tiling.saliency_file` from ``points.npy`` (memory-mapped) to
   ``saliency.npy`` on a ``LocalCluster`` of ``--workers`` single-threaded worker processes
@@ -16,7 +16,7 @@ measurement runs in its own subprocess, so that its peak RSS is its own:
 
 ``--method`` picks the saliency on both sides: ``cch`` (the regional CCH, the default;
 single: :func:`cchsal.regional.regional_cch_saliency`) or ``cch-paper`` (single:
-``cch_saliency``). ``--cli`` instead times the whole command line, one process against
+``cch_paper_saliency``). ``--cli`` instead times the whole command line, one process against
 the tiled engine, alternating (``cchsal saliency points.npy -o single.npy`` against
 ``cchsal saliency points.npy -o tiled.npy --tiles auto --workers W``; the CLI's defaults:
 curvature computed, the tiles in W threads of the driver, process start-up included).
@@ -141,7 +141,7 @@ def radius_for(folder: Path, fraction: float) -> float:
 def run_single(folder: Path, radius: float, curvature_mode: str, method: str) -> dict:
     import numba
 
-    from cchsal.cch import cch_saliency, partial_histogram
+    from cchsal.cch import cch_paper_saliency, partial_histogram
     from cchsal.neighbors import build_grid
 
     tiny = np.random.default_rng(0).random((64, 3))
@@ -165,7 +165,7 @@ def run_single(folder: Path, radius: float, curvature_mode: str, method: str) ->
 
         saliency = regional_cch_saliency(points, curvature, radius=radius)
     else:
-        saliency = cch_saliency(points, curvature, radius=radius)
+        saliency = cch_paper_saliency(points, curvature, radius=radius)
     out["cch_s"] = time.perf_counter() - t0
     out["cch_cpu_s"] = cpu_seconds() - c0
     np.save(folder / "single_saliency.npy", saliency)

@@ -36,7 +36,7 @@ sys.path.insert(0, str(ROOT / "src"))
 
 from cchsal import synthetic  # noqa: E402
 import cchsal.data  # noqa: E402
-from cchsal.cch import bins_for, cch_saliency, quantize  # noqa: E402
+from cchsal.cch import bins_for, cch_paper_saliency, quantize  # noqa: E402
 from cchsal.curvature import auto_neighbors, gaussian_curvature, mean_curvature  # noqa: E402
 
 MODELS = ("cow.obj", "stanford-bunny.obj", "horse.ply")
@@ -108,7 +108,7 @@ def part_models():
             share_c, used_c = fullest_share(curvature, bins, "clipped")
             zero = []
             for quantization in QUANTIZATIONS:
-                saliency = cch_saliency(points, curvature, quantization=quantization)
+                saliency = cch_paper_saliency(points, curvature, quantization=quantization)
                 zero.append(np.mean(saliency == 0))
             print(
                 f"| {name} | {n} | {bins} | {label} | {elapsed:.2f} | "
@@ -172,7 +172,7 @@ def part_noise():
                 for label, function in estimators(mesh=kind == "mesh"):
                     curvature = function(points, faces)
                     for quantization in QUANTIZATIONS:
-                        saliency = cch_saliency(points, curvature, quantization=quantization)
+                        saliency = cch_paper_saliency(points, curvature, quantization=quantization)
                         results.setdefault((label, quantization), {}).setdefault(noise, []).append(
                             precision_top(saliency, mask)
                         )
@@ -198,7 +198,7 @@ def part_density():
                 options = {} if k == "auto" else {"method": "quadric", "neighbors": k}
                 curvature = gaussian_curvature(points, **options)
                 for quantization in QUANTIZATIONS:
-                    saliency = cch_saliency(points, curvature, quantization=quantization)
+                    saliency = cch_paper_saliency(points, curvature, quantization=quantization)
                     table[quantization][k].append(precision_top(saliency, mask))
         for quantization in QUANTIZATIONS:
             cells = " | ".join(f"{100 * np.mean(table[quantization][k]):.0f} %" for k in ks + ("auto",))
@@ -300,7 +300,7 @@ def render(path, model="stanford-bunny.obj"):
     for column, (label, options) in enumerate(settings):
         curvature = gaussian_curvature(points, faces, **options)
         for row, quantization in enumerate(QUANTIZATIONS):
-            saliency = cch_saliency(points, curvature, quantization=quantization)
+            saliency = cch_paper_saliency(points, curvature, quantization=quantization)
             plotter.subplot(row, column)
             shown = mesh.copy()
             shown["saliency"] = saliency

@@ -23,12 +23,115 @@ def test_verbs_are_the_functions_of_their_modules(verb, module):
 @pytest.mark.parametrize(("old", "new"), [("simplify", "simplification"), ("metro", "distance"),
                                           ("register", "registration"), ("render", "rendering"),
                                           ("keypoints", "keypoint_detection")])  # fmt: skip
-def test_old_module_paths_still_import(old, new):
+def test_old_module_paths_still_import_and_warn(old, new):
     old_module = importlib.import_module(f"cchsal.{old}")
-    assert old_module is importlib.import_module(f"cchsal.{new}")
-    # `from cchsal.<old> import <verb>` of older code, and the package attribute stays the verb
-    assert getattr(old_module, old) is getattr(cchsal, old)
+    # `from cchsal.<old> import <verb>` of older code warns, and the package attribute stays the verb
+    with pytest.warns(DeprecationWarning, match=f"the module cchsal.{old} is deprecated.*use cchsal.{new}"):
+        assert getattr(old_module, old) is getattr(cchsal, old)
     assert callable(getattr(cchsal, old))
+
+
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [
+        (lambda: getattr(cchsal, "cch_saliency"), lambda: cchsal.cch_paper_saliency),
+        (lambda: importlib.import_module("cchsal.cch").cch_saliency, lambda: cchsal.cch_paper_saliency),
+        (lambda: importlib.import_module("cchsal.methods").cch, lambda: cchsal.methods.cch_method),
+        (lambda: importlib.import_module("cchsal.methods").lee, lambda: cchsal.methods.lee_method),
+        (lambda: importlib.import_module("cchsal.baselines.surface_variation").surface_variation,
+         lambda: cchsal.baselines.surface_variation_by_scale),
+    ],
+)  # fmt: skip
+def test_deprecated_names_warn_and_are_the_new_ones(old, new):
+    with pytest.warns(DeprecationWarning, match="is deprecated and will be removed in cchsal"):
+        assert old() is new()
+
+
+def test_every_alias_is_listed_for_removal():
+    from pathlib import Path
+
+    from cchsal._deprecation import ALIASES, REMOVAL
+
+    importlib.import_module("cchsal.baselines.surface_variation")
+    design = (Path(__file__).parent.parent / "docs" / "design.md").read_text()
+    changelog = (Path(__file__).parent.parent / "CHANGELOG.md").read_text()
+    assert len(ALIASES) >= 15 and f"removed in {REMOVAL}" in design
+    for old in ALIASES:
+        listed = old.removeprefix("module ").removeprefix("cchsal.")
+        assert f"`{listed}`" in design and f"`{listed}`" in changelog, old
+
+
+def test_the_former_keypoints_argument_order_warns():
+    import numpy as np
+
+    points, field = np.random.default_rng(0).random((300, 3)), np.random.default_rng(1).random(300)
+    with pytest.warns(DeprecationWarning, match=r"keypoints\(points, saliency\) is deprecated"):
+        old = cchsal.keypoints(points, field, count=5)
+    assert np.array_equal(old, cchsal.keypoints(points, None, field, count=5))
+
+
+def test_no_alias_is_used_inside_the_package_or_its_tests():
+    """An AST scan: no import of a former name, no attribute read of one (the tests that check
+    that an alias warns reach it through importlib, as above)."""
+    import ast
+    from pathlib import Path
+
+    from cchsal._deprecation import ALIASES
+
+    old_modules = {old.removeprefix("module ") for old in ALIASES if old.startswith("module ")}
+    old_names = {tuple(old.rsplit(".", 1)) for old in ALIASES if not old.startswith(("module ", "keypoints("))}
+    root = Path(__file__).parent.parent
+    found = []
+    for path in [*(root / "src" / "cchsal").rglob("*.py"), *(root / "tests").glob("*.py"), *(root / "benchmarks").glob("*.py")]:
+        tree = ast.parse(path.read_text())
+        expected = set()  # the lines under `with pytest.warns(DeprecationWarning, ...)` use one on purpose
+        for node in ast.walk(tree):
+            if isinstance(node, ast.With) and any(
+                isinstance(item.context_expr, ast.Call) and getattr(item.context_expr.func, "attr", "") == "warns"
+                for item in node.items
+            ):
+                expected.update(range(node.lineno, node.end_lineno + 1))
+        for node in ast.walk(tree):
+            if getattr(node, "lineno", 0) in expected:
+                continue
+            if isinstance(node, ast.ImportFrom) and node.module:
+                if node.module in old_modules:
+                    found.append(f"{path.name}:{node.lineno}: from {node.module}")
+                found.extend(f"{path.name}:{node.lineno}: {node.module}.{a.name}" for a in node.names
+                             if (node.module, a.name) in old_names)  # fmt: skip
+            elif isinstance(node, ast.Import):
+                found.extend(f"{path.name}:{node.lineno}: import {a.name}" for a in node.names if a.name in old_modules)
+            elif isinstance(node, ast.Attribute):
+                chain, value = [node.attr], node.value
+                while isinstance(value, ast.Attribute):
+                    chain.append(value.attr)
+                    value = value.value
+                if isinstance(value, ast.Name):
+                    dotted = ".".join([value.id, *reversed(chain)])
+                    found.extend(f"{path.name}:{node.lineno}: {dotted}" for module, name in old_names
+                                 if dotted == f"{module}.{name}" or dotted == f"{module.rsplit('.', 1)[-1]}.{name}")  # fmt: skip
+    assert not found, found
+
+
+def test_method_names_follow_one_rule():
+    """docs/design.md, "Names": row function = key in snake case + _method; an array-level
+    function spelled <key in snake case>_saliency computes that key's method."""
+    from cchsal.baselines import __all__ as baseline_names
+    from cchsal.methods import METHODS
+
+    snake = {key: key.replace("-", "_") for key in METHODS}
+    for key, row in METHODS.items():
+        assert row.function.__name__ == f"{snake[key]}_method" and row.function.__module__ == "cchsal.methods"
+        module, _, name = row.computes.rpartition(".")
+        assert callable(getattr(importlib.import_module(module), name)), row.computes
+    array_functions = {name: f"cchsal.{name}" for name in cchsal.__all__ if name.endswith("_saliency")}
+    array_functions.update({name: f"cchsal.baselines.{name}" for name in baseline_names if name.endswith("_saliency")})
+    for name in array_functions:
+        key = next((k for k, v in snake.items() if f"{v}_saliency" == name), None)
+        if key is not None:
+            assert METHODS[key].computes.rsplit(".", 1)[-1] == name, name
+    for module in ("cch", "lee", "regional", "baselines", "curvature"):  # no row function shares a module's name
+        assert module not in vars(cchsal.methods)
 
 
 def test_sampling_is_reexported_where_it_used_to_live():
@@ -42,23 +145,57 @@ def test_every_public_name_exists():
         assert hasattr(cchsal, name), name
 
 
-def test_weight_mode_defaults_are_named_once():
+def test_the_library_and_the_cli_share_the_weight_mode():
     import inspect
 
     from cchsal import defaults
-
-    mode = inspect.signature(cchsal.saliency_weights).parameters["mode"].default
-    assert mode == defaults.QEM_WEIGHT_MODE_LIBRARY == "paper"
     from cchsal.cli import build_parser
 
+    mode = inspect.signature(cchsal.saliency_weights).parameters["mode"].default
     args = build_parser().parse_args(["simplify", "x.obj", "-o", "y.ply", "--faces", "10"])
-    assert args.weight_mode == defaults.QEM_WEIGHT_MODE_CLI != defaults.QEM_WEIGHT_MODE_LIBRARY
+    assert mode == args.weight_mode == defaults.QEM_WEIGHT_MODE == "rank"
 
 
-def test_keypoint_helpers_import_from_the_old_and_the_new_module():
+def test_every_default_that_differs_is_a_named_pair_with_one_line_of_reason():
+    """docs/design.md, "Defaults": the pairs are the only differences, and the library and the
+    CLI read them from cchsal.defaults."""
+    import inspect
+    from pathlib import Path
+
+    from cchsal import defaults
+    from cchsal.cli import build_parser
+
+    source = Path(defaults.__file__).read_text().splitlines()
+    pairs = sorted(name[: -len("_LIBRARY")] for name in vars(defaults) if name.endswith("_LIBRARY"))
+    assert pairs == ["MAX_NORMAL_TURN", "QEM_PLACEMENT", "REGISTRATION_INIT", "RENDER_CLIM", "RENDER_SCALAR",
+                     "SEED", "SIMPLIFY_WEIGHTS"]  # fmt: skip
+    for pair in pairs:
+        line = next(i for i, text in enumerate(source) if text.startswith(f"{pair}_LIBRARY") or f" {pair}_LIBRARY" in text
+                    and not text.startswith("#"))  # fmt: skip
+        assert source[line - 1].startswith("#: ") and not source[line - 2].startswith("#:"), pair
+    parse = build_parser().parse_args
+    library = {
+        "render": inspect.signature(cchsal.render).parameters,
+        "register": inspect.signature(cchsal.register).parameters,
+        "simplify": inspect.signature(cchsal.simplify).parameters,
+    }
+    assert library["render"]["clim"].default == defaults.RENDER_CLIM_LIBRARY
+    assert library["render"]["scalar"].default == defaults.RENDER_SCALAR_LIBRARY
+    assert library["register"]["init"].default == defaults.REGISTRATION_INIT_LIBRARY
+    assert library["simplify"]["weights"].default == defaults.SIMPLIFY_WEIGHTS_LIBRARY
+    assert library["simplify"]["placement"].default == defaults.QEM_PLACEMENT_LIBRARY
+    assert parse(["render", "a.obj", "-o", "a.png"]).clim == defaults.RENDER_CLIM_CLI
+    assert parse(["render", "a.obj", "-o", "a.png"]).scalar == defaults.RENDER_SCALAR_CLI
+    assert parse(["register", "a.ply", "b.ply"]).init == defaults.REGISTRATION_INIT_CLI
+    assert parse(["simplify", "a.obj", "-o", "b.ply", "--faces", "10"]).weights == defaults.SIMPLIFY_WEIGHTS_CLI
+    assert parse(["sample", "a.obj", "-o", "b.ply", "--keep", "0.1"]).seed == defaults.SEED_CLI
+
+
+def test_keypoint_helpers_import_from_the_old_module_with_a_warning():
     from cchsal.keypoint_detection import local_maxima
-    from cchsal.keypoints import CoarseResult, local_maxima as old_local_maxima
 
+    with pytest.warns(DeprecationWarning, match="the module cchsal.keypoints is deprecated"):
+        from cchsal.keypoints import CoarseResult, local_maxima as old_local_maxima
     assert old_local_maxima is local_maxima and CoarseResult is cchsal.CoarseResult
     assert cchsal.keypoint_detection.point_spacing is cchsal.point_spacing
 

@@ -9,7 +9,7 @@ from cchsal.baselines import (
     cluster_saliency,
     fpfh,
     spectral_saliency,
-    surface_variation,
+    surface_variation_by_scale,
     surface_variation_saliency,
 )
 from cchsal.baselines import spectral as spectral_module
@@ -68,7 +68,7 @@ def test_surface_variation_brute_force_twin():
     rng = np.random.default_rng(0)
     points = rng.normal(size=(120, 3)) * [1.0, 0.5, 0.1]
     scales = (5, 12, 30)
-    sigma = surface_variation(points, scales)
+    sigma = surface_variation_by_scale(points, scales)
     for i in range(0, 120, 7):
         order = np.argsort(np.sum((points - points[i]) ** 2, axis=1), kind="stable")
         for s, k in enumerate(scales):
@@ -114,7 +114,7 @@ def test_surface_variation_finds_the_bumps_and_is_invariant(bumps):
 
 def test_surface_variation_combinations():
     points, _, _ = bumpy_sphere(subdivisions=3, rng=0)
-    sigma = surface_variation(points, (10, 20, 40))
+    sigma = surface_variation_by_scale(points, (10, 20, 40))
     count = surface_variation_saliency(points, scales=(40, 10, 20), combine="count", threshold=0.01)
     assert np.array_equal(count, (sigma > 0.01).mean(axis=0))
     assert np.array_equal(surface_variation_saliency(points, scales=(10, 20, 40), combine="max"), sigma.max(axis=0))

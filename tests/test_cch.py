@@ -7,7 +7,7 @@ import pytest
 from cchsal.cch import (
     bins_for,
     cch_histogram,
-    cch_saliency,
+    cch_paper_saliency,
     inverted_pmf,
     partial_histogram,
     partial_saliency,
@@ -71,7 +71,7 @@ def test_matches_brute_force(kind, quantization, radius_frac):
     assert np.array_equal(b, b_ref)
     assert np.array_equal(h, h_ref)
     assert np.array_equal(h, h.T)
-    s = cch_saliency(pts, curv, radius=radius, bins=bins, quantization=quantization)
+    s = cch_paper_saliency(pts, curv, radius=radius, bins=bins, quantization=quantization)
     np.testing.assert_allclose(s, s_ref, rtol=1e-9, atol=1e-15 * max(1.0, s_ref.max()))
 
 
@@ -84,7 +84,7 @@ def test_default_bins_and_radius_match_brute_force():
     h, _ = cch_histogram(pts, curv)
     assert h.shape == (bins_for(900), bins_for(900))
     assert np.array_equal(h, h_ref)
-    np.testing.assert_allclose(cch_saliency(pts, curv), s_ref, rtol=1e-9)
+    np.testing.assert_allclose(cch_paper_saliency(pts, curv), s_ref, rtol=1e-9)
 
 
 def test_hand_counted_tiny_case():
@@ -95,7 +95,7 @@ def test_hand_counted_tiny_case():
     # ordered pairs: (0,0) (1,1) (2,2) self; (0,1) (1,0)
     assert h.tolist() == [[1, 1], [1, 2]]
     # P = [[.2,.2],[.2,.4]], T = 1/4, Pbar = [[.05,.05],[.05,0]]
-    s = cch_saliency(pts, [0.0, 1.0, 1.0], radius=1.5, bins=2)
+    s = cch_paper_saliency(pts, [0.0, 1.0, 1.0], radius=1.5, bins=2)
     np.testing.assert_allclose(s, [0.10, 0.05, 0.0], rtol=1e-12)
 
 
@@ -136,16 +136,16 @@ def test_results_independent_of_threads_and_order():
     try:
         numba.set_num_threads(1)
         h1, _ = cch_histogram(pts, curv, radius=0.1)
-        s1 = cch_saliency(pts, curv, radius=0.1)
+        s1 = cch_paper_saliency(pts, curv, radius=0.1)
         numba.set_num_threads(numba.config.NUMBA_NUM_THREADS)
         h2, _ = cch_histogram(pts, curv, radius=0.1)
-        s2 = cch_saliency(pts, curv, radius=0.1)
+        s2 = cch_paper_saliency(pts, curv, radius=0.1)
     finally:
         numba.set_num_threads(before)
     assert np.array_equal(h1, h2)
     np.testing.assert_allclose(s1, s2, rtol=1e-12, atol=0)
     perm = rng.permutation(3000)
-    s3 = cch_saliency(pts[perm], curv[perm], radius=0.1)
+    s3 = cch_paper_saliency(pts[perm], curv[perm], radius=0.1)
     np.testing.assert_allclose(s3, s1[perm], rtol=1e-12)
 
 
@@ -155,8 +155,8 @@ def test_rigid_motion_invariance():
     curv = rng.normal(size=1200)
     q, _ = np.linalg.qr(rng.normal(size=(3, 3)))
     moved = pts @ q.T + [3.0, -2.0, 7.0]
-    s = cch_saliency(pts, curv, radius=0.12)
-    s_moved = cch_saliency(moved, curv, radius=0.12)
+    s = cch_paper_saliency(pts, curv, radius=0.12)
+    s_moved = cch_paper_saliency(moved, curv, radius=0.12)
     # a rotation may move a pair across |d| = r by rounding only; compare robustly
     assert np.mean(np.isclose(s, s_moved, rtol=1e-9)) > 0.99
 
@@ -167,7 +167,7 @@ def test_tiles_with_halo_sum_to_full_histogram():
     curv = rng.normal(size=2500)
     radius, bins = 0.08, 50
     h_full, b = cch_histogram(pts, curv, radius=radius, bins=bins)
-    s_full = cch_saliency(pts, curv, radius=radius, bins=bins)
+    s_full = cch_paper_saliency(pts, curv, radius=radius, bins=bins)
     h_sum = np.zeros_like(h_full)
     s_tiled = np.zeros(len(pts))
     edges = [0.0, 0.3, 0.55, 1.01]
@@ -191,7 +191,7 @@ def test_inverted_pmf_matches_equations_2_to_4():
 
 
 def test_single_point_and_all_equal_points():
-    s = cch_saliency(np.zeros((1, 3)), [0.5], radius=1.0)
+    s = cch_paper_saliency(np.zeros((1, 3)), [0.5], radius=1.0)
     assert s.shape == (1,)
     pts = np.ones((10, 3))
     h, b = cch_histogram(pts, np.zeros(10), radius=0.1)
@@ -218,14 +218,14 @@ def test_single_point_and_all_equal_points():
 )
 def test_bad_input_messages(kwargs, match):
     with pytest.raises(ValueError, match=match):
-        cch_saliency(**kwargs)
+        cch_paper_saliency(**kwargs)
 
 
 def test_bad_types():
     with pytest.raises(TypeError, match="bins must be an integer"):
-        cch_saliency(np.eye(3), np.zeros(3), bins=2.5)
+        cch_paper_saliency(np.eye(3), np.zeros(3), bins=2.5)
     with pytest.raises(TypeError, match="radius must be a positive number"):
-        cch_saliency(np.eye(3), np.zeros(3), radius="big")
+        cch_paper_saliency(np.eye(3), np.zeros(3), radius="big")
 
 
 def test_int64_partial_histograms_agree(monkeypatch):
@@ -248,7 +248,7 @@ def test_unpacked_saliency_fallback_matches_brute_force(monkeypatch):
     curv = rng.normal(size=900)
     _, _, s_ref = brute_force(pts, curv, 0.15, 31)
     monkeypatch.setattr(cch, "_PACK_LIMIT", 0.0)
-    np.testing.assert_allclose(cch_saliency(pts, curv, radius=0.15, bins=31), s_ref, rtol=1e-9)
+    np.testing.assert_allclose(cch_paper_saliency(pts, curv, radius=0.15, bins=31), s_ref, rtol=1e-9)
 
 
 # ------------------------------------------------------------------------------ kernel layer
@@ -284,7 +284,7 @@ def test_kernel_layer_against_brute_force(packed, monkeypatch):
     assert np.array_equal(kept, kept_ref) and np.array_equal(hsum, hsum_ref)
     s = cch.saliency_from_sums(kept, hsum, *totals)
     np.testing.assert_allclose(s, s_ref, rtol=1e-9, atol=1e-15)
-    assert np.array_equal(s, cch_saliency(pts, curv, radius=radius, bins=bins))
+    assert np.array_equal(s, cch_paper_saliency(pts, curv, radius=radius, bins=bins))
     # the same integers from the centers' side, for a split into two halves
     half = pts[:, 0] < np.median(pts[:, 0])
     for part in (half, ~half):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from cchsal.cch import cch_histogram, cch_saliency, inverted_pmf, quantize
+from cchsal.cch import cch_histogram, cch_paper_saliency, inverted_pmf, quantize
 
 
 @pytest.mark.parametrize(
@@ -39,7 +39,7 @@ def test_quantize_refuses_unknown_mode_and_bad_percentiles():
     assert quantize(np.zeros(0), 3).shape == (0,)
 
 
-@pytest.mark.parametrize("function", [cch_histogram, cch_saliency])
+@pytest.mark.parametrize("function", [cch_histogram, cch_paper_saliency])
 def test_histogram_and_saliency_refuse_bad_options(function):
     points = np.random.default_rng(0).random((6, 3))
     with pytest.raises(ValueError, match="radius must be a finite number > 0; got -1.0"):

@@ -8,7 +8,7 @@ from scipy.spatial.transform import Rotation
 
 import cchsal
 from cchsal.cli import main
-from cchsal.register import register, rotation_angle_deg
+from cchsal.registration import register, rotation_angle_deg
 from cchsal.synthetic import sample_surface
 
 o3d = pytest.importorskip("open3d")

@@ -464,7 +464,7 @@ def test_default_pipeline_finds_the_bumps(kind):
     benchmarks/curvature_study.py part B measured 96 % (mesh) and 95 % (cloud) over five
     seeds, against 21-23 % by chance; the angle defect gets 13 %.
     """
-    from cchsal.cch import cch_saliency
+    from cchsal.cch import cch_paper_saliency
 
     rng = np.random.default_rng(11)
     if kind == "mesh":
@@ -473,7 +473,7 @@ def test_default_pipeline_finds_the_bumps(kind):
         points, on_bump = synthetic.bumpy_sphere_cloud(10000, rng=6)
         faces = None
     points = synthetic.add_noise(points, 0.002, rng)
-    saliency = cch_saliency(points, gaussian_curvature(points, faces))
+    saliency = cch_paper_saliency(points, gaussian_curvature(points, faces))
     top = np.argsort(-saliency)[: len(points) // 10]
     assert on_bump[top].mean() > 0.75
     assert on_bump.mean() < 0.3

@@ -141,10 +141,10 @@ def test_coordinates_that_overflow_squared_distances(tmp_path, scale):
     path.write_text("\n".join(" ".join(map(repr, p)) for p in (POINTS * scale).tolist()) + "\n")
     with pytest.raises(InputError, match=r"huge.xyz: points have coordinates up to .* rescale the data"):
         read(path)
-    from cchsal import cch_saliency
+    from cchsal import cch_paper_saliency
 
     with pytest.raises(ValueError, match="rescale the data"):
-        cch_saliency(POINTS * scale, np.zeros(len(POINTS)))
+        cch_paper_saliency(POINTS * scale, np.zeros(len(POINTS)))
 
 
 def test_unwelded_soup_is_counted():
@@ -445,10 +445,10 @@ def test_a_real_scheduler_passes_the_check():
 
 
 def test_bins_and_samples_beyond_memory(capsys, tmp_path):
-    from cchsal.cch import cch_saliency
+    from cchsal.cch import cch_paper_saliency
 
     with pytest.raises(ValueError, match=r"bins=1,000,000,000 .* would need .* of memory"):
-        cch_saliency(POINTS, np.arange(len(POINTS), dtype=float), bins=10**9)
+        cch_paper_saliency(POINTS, np.arange(len(POINTS), dtype=float), bins=10**9)
     source = tmp_path / "s.ply"
     write_ply(source, POINTS, FACES)
     assert _cli("saliency", source, "-o", tmp_path / "o.npy", "--bins", "100000") == 1

@@ -49,12 +49,12 @@ def test_radius_fraction_that_overflows_names_the_option(mesh_file, tmp_path, ca
 
 
 def test_library_kernels_refuse_an_overflowing_radius():
-    from cchsal.cch import cch_saliency
+    from cchsal.cch import cch_paper_saliency
     from cchsal.neighbors import build_grid, neighbor_counts
 
     curvature = POINTS[:, 0].copy()
     for call in (lambda: build_grid(POINTS, 1e300), lambda: neighbor_counts(POINTS, 1e300),
-                 lambda: cch_saliency(POINTS, curvature, radius=1e300)):  # fmt: skip
+                 lambda: cch_paper_saliency(POINTS, curvature, radius=1e300)):  # fmt: skip
         with pytest.raises(ValueError, match="radius must be at most"):
             call()
 
@@ -228,13 +228,13 @@ def test_every_entry_point_checks_the_budget_before_the_work(small_budget, monke
     values = points[:, 0].copy()
     huge = 20.0
     calls = {
-        "cch_saliency": lambda: cchsal.cch_saliency(points, values, radius=huge),
+        "cch_paper_saliency": lambda: cchsal.cch_paper_saliency(points, values, radius=huge),
         "cch_histogram": lambda: cch_histogram(points, values, radius=huge),
         "regional": lambda: cchsal.regional_cch_saliency(points, values, radius=huge),
         "regional spread": lambda: cchsal.regional_cch_saliency(points, values, radius=0.05, spread=200),
         "lee": lambda: cchsal.lee_saliency(points, values, eps=1.0),
-        "keypoints": lambda: cchsal.keypoints(points, values, count=5, radius=huge),
-        "keypoints smoothing": lambda: cchsal.keypoints(points, values, count=5, radius=0.1, smoothing=huge),
+        "keypoints": lambda: cchsal.keypoints(points, saliency=values, count=5, radius=huge),
+        "keypoints smoothing": lambda: cchsal.keypoints(points, saliency=values, count=5, radius=0.1, smoothing=huge),
     }
     _no_curvature(monkeypatch)
     calls.update({
@@ -249,7 +249,7 @@ def test_every_entry_point_checks_the_budget_before_the_work(small_budget, monke
             call()
         assert "CCHSAL_MAX_PAIRS=" in str(caught.value), name
     monkeypatch.setenv("CCHSAL_MAX_PAIRS", "inf")  # lifted: the same call runs
-    assert cchsal.cch_saliency(points, values, radius=huge).shape == (2000,)
+    assert cchsal.cch_paper_saliency(points, values, radius=huge).shape == (2000,)
 
 
 @pytest.mark.parametrize(

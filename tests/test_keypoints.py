@@ -59,7 +59,7 @@ def test_bump_peaks_are_the_keypoints():
     centers = bump_centers(6, 0.15, rng=4)
     points, faces, _ = bumpy_sphere(6, bump_height=0.15, bump_width=0.15, subdivisions=5, rng=4)
     field = np.linalg.norm(points, axis=1)
-    idx = keypoints(points, field, count=6, radius=0.5)
+    idx = keypoints(points, saliency=field, count=6, radius=0.5)
     tops = points[idx] / np.linalg.norm(points[idx], axis=1, keepdims=True)
     # each keypoint is within one mesh edge (~0.03) of a distinct bump center
     cosines = tops @ centers.T
@@ -80,7 +80,7 @@ def test_cch_keypoints_land_on_bumps():
 
 def test_sphere_poles_are_found():
     points, _ = sphere_mesh(1.0, subdivisions=3)
-    idx = keypoints(points, points[:, 2] ** 2, count=2, radius=0.5)
+    idx = keypoints(points, saliency=points[:, 2] ** 2, count=2, radius=0.5)
     np.testing.assert_allclose(np.abs(points[idx, 2]), 1.0)
 
 
@@ -89,7 +89,7 @@ def test_rigid_motion_and_point_order_invariance():
     points, faces, _ = bumpy_sphere(5, bump_height=0.2, subdivisions=4, rng=7)
     cloud_points = sample_surface(points, faces, 3000, rng=1)
     field = np.linalg.norm(cloud_points, axis=1) + 0.1 * np.sin(7 * cloud_points[:, 0])
-    base = keypoints(cloud_points, field, count=40)
+    base = keypoints(cloud_points, saliency=field, count=40)
     rotation = Rotation.from_euler("xyz", [30, -50, 110], degrees=True).as_matrix()
     moved = cloud_points @ rotation.T + np.array([5.0, -2.0, 0.5])
     # The suppression compares distances with the radius: after a motion a distance moves by
@@ -97,19 +97,19 @@ def test_rigid_motion_and_point_order_invariance():
     # can change; all others keep their verdict, and the strongest 40 follow from the verdicts
     radius = NMS_RADIUS_SPACINGS * point_spacing(cloud_points)
     assert abs(NMS_RADIUS_SPACINGS * point_spacing(moved) - radius) <= 1e-12 * radius
-    maxima, moved_maxima = set(keypoints(cloud_points, field).tolist()), set(keypoints(moved, field).tolist())
+    maxima, moved_maxima = set(keypoints(cloud_points, saliency=field).tolist()), set(keypoints(moved, saliency=field).tolist())
     edge = 1e-9 * radius  # rounding of |x| <= 7 coordinates: ~1e-15; far above it
     for i in maxima ^ moved_maxima:
         distance = np.linalg.norm(cloud_points - cloud_points[i], axis=1)
         assert np.any((np.abs(distance - radius) <= edge) & (field > field[i])), f"point {i} changed its verdict"
     for points in (cloud_points, moved):
-        every = keypoints(points, field)
-        assert every.size >= 40 and np.array_equal(keypoints(points, field, count=40), every[:40])
+        every = keypoints(points, saliency=field)
+        assert every.size >= 40 and np.array_equal(keypoints(points, saliency=field, count=40), every[:40])
     if maxima == moved_maxima:  # what rounding leaves in practice: then the order is the field's
-        np.testing.assert_array_equal(keypoints(moved, field, count=40), base)
+        np.testing.assert_array_equal(keypoints(moved, saliency=field, count=40), base)
     # a reordering changes no distance and no value: exactly the same keypoints
     permutation = np.random.default_rng(0).permutation(len(cloud_points))
-    np.testing.assert_array_equal(permutation[keypoints(cloud_points[permutation], field[permutation], count=40)], base)
+    np.testing.assert_array_equal(permutation[keypoints(cloud_points[permutation], saliency=field[permutation], count=40)], base)
 
 
 def test_saliency_methods_follow_a_translation():
@@ -130,23 +130,23 @@ def test_saliency_methods_follow_a_translation():
 
 def test_count_fraction_threshold(cloud):
     points, field = cloud
-    all_maxima = keypoints(points, field, radius=0.3)
+    all_maxima = keypoints(points, saliency=field, radius=0.3)
     assert 1 < all_maxima.size < 50
     # more than the maxima at this radius: the radius shrinks and the count is honoured
-    idx = keypoints(points, field, count=120, radius=0.3)
+    idx = keypoints(points, saliency=field, count=120, radius=0.3)
     assert idx.size == 120 and np.unique(idx).size == 120 and idx.dtype == np.int64
     assert set(all_maxima.tolist()) <= set(idx.tolist())  # a maximum at 0.3 stays one at any smaller radius
-    assert keypoints(points, field, count=400).size == 400
-    assert keypoints(points, field, fraction=0.05, radius=0.05).size == 20
+    assert keypoints(points, saliency=field, count=400).size == 400
+    assert keypoints(points, saliency=field, fraction=0.05, radius=0.05).size == 20
     cut = np.median(field)
-    above = keypoints(points, field, radius=0.05, threshold=cut)
+    above = keypoints(points, saliency=field, radius=0.05, threshold=cut)
     assert above.size > 0 and np.all(field[above] > cut)
-    assert np.all(np.diff(field[keypoints(points, field, count=30)]) <= 0)
+    assert np.all(np.diff(field[keypoints(points, saliency=field, count=30)]) <= 0)
 
 
 def test_smoothing_option(cloud):
     points, field = cloud
-    idx, response = keypoints(points, field, count=5, smoothing=0.05, return_response=True)
+    idx, response = keypoints(points, saliency=field, count=5, smoothing=0.05, return_response=True)
     np.testing.assert_allclose(response, gaussian_smooth(points, field, 0.05, cutoff=3.0))
     np.testing.assert_array_equal(idx, local_maxima(points, response, 3 * point_spacing(points))[:5])
 
@@ -171,21 +171,21 @@ def test_smoothing_option(cloud):
 def test_bad_values_rejected(cloud, kwargs, error, match):
     points, field = cloud
     with pytest.raises(error, match=match):
-        keypoints(points, field, **kwargs)
+        keypoints(points, saliency=field, **kwargs)
 
 
 def test_bad_inputs_rejected(cloud):
     points, field = cloud
     with pytest.raises(ValueError, match=r"saliency must have shape \(400,\)"):
-        keypoints(points, field[:-1])
+        keypoints(points, saliency=field[:-1])
     with pytest.raises(ValueError, match="saliency has 1 NaN"):
-        keypoints(points, np.where(np.arange(400) == 3, np.nan, field))
+        keypoints(points, saliency=np.where(np.arange(400) == 3, np.nan, field))
     with pytest.raises(ValueError, match=r"points must have shape \(n, 3\)"):
-        keypoints(points[:, :2], field)
+        keypoints(points[:, :2], saliency=field)
     with pytest.raises(ValueError, match="method must be one of"):
         keypoints(points, method="nope")
     with pytest.raises(ValueError, match="point spacing is 0"):
-        keypoints(np.zeros((10, 3)), np.arange(10.0))
+        keypoints(np.zeros((10, 3)), saliency=np.arange(10.0))
     with pytest.raises(ValueError, match="radius must be a finite number >= 0"):
         local_maxima(points, field, -0.1)
 

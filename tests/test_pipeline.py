@@ -9,7 +9,7 @@ import pytest
 import cchsal
 import cchsal.data
 from cchsal import methods
-from cchsal.cch import bins_for, cch_saliency
+from cchsal.cch import bins_for, cch_paper_saliency
 from cchsal.regional import regional_cch_saliency
 from cchsal.curvature import gaussian_curvature, mean_curvature
 from cchsal.errors import InputError
@@ -38,7 +38,7 @@ def test_cch_paper_equals_the_kernel_with_the_spec_settings(sphere):
     points, faces = sphere
     k = gaussian_curvature(points, faces)
     diagonal = np.linalg.norm(points.max(axis=0) - points.min(axis=0))
-    expected = cch_saliency(points, k, radius=0.04 * diagonal, bins=bins_for(len(points)), quantization="uniform")
+    expected = cch_paper_saliency(points, k, radius=0.04 * diagonal, bins=bins_for(len(points)), quantization="uniform")
     result = saliency_details(points, faces, method="cch-paper")
     np.testing.assert_array_equal(result.saliency, expected)
     np.testing.assert_array_equal(result.curvature, k)
@@ -55,7 +55,7 @@ def test_cch_paper_is_spec_1_on_the_shipped_cow():
     cow = read(COW)
     k = gaussian_curvature(cow.points, cow.faces, method="auto")
     radius = 0.04 * np.linalg.norm(cow.points.max(axis=0) - cow.points.min(axis=0))
-    expected = cch_saliency(cow.points, k, radius=radius, bins=bins_for(len(cow.points)), quantization="uniform")
+    expected = cch_paper_saliency(cow.points, k, radius=radius, bins=bins_for(len(cow.points)), quantization="uniform")
     np.testing.assert_array_equal(saliency(COW, method="cch-paper"), expected)
     assert (expected == 0).mean() > 0.1  # the paper's zero floor, which the default removes
     assert saliency(COW).min() > 0
@@ -118,7 +118,7 @@ def test_given_curvature_is_used_as_is(sphere):
     np.testing.assert_array_equal(result.curvature, values)
     np.testing.assert_array_equal(result.saliency, regional_cch_saliency(points, values, radius=0.5, bins=8))
     paper = saliency_details(points, faces, method="cch-paper", curvature=values, radius=0.5, bins=8)
-    np.testing.assert_array_equal(paper.saliency, cch_saliency(points, values, radius=0.5, bins=8))
+    np.testing.assert_array_equal(paper.saliency, cch_paper_saliency(points, values, radius=0.5, bins=8))
 
 
 def test_empty_faces_mean_a_point_cloud(sphere):

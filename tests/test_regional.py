@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from cchsal import synthetic
-from cchsal.cch import bins_for, cch_histogram, cch_saliency, inverted_pmf
+from cchsal.cch import bins_for, cch_histogram, cch_paper_saliency, inverted_pmf
 from cchsal.curvature import gaussian_curvature
 from cchsal.neighbors import build_grid
 from cchsal.regional import cooccurrence_sum, pair_information, regional_cch_saliency
@@ -58,7 +58,7 @@ def test_cooccurrence_sum_with_inverted_pmf_is_eq_5():
     curvature = rng.normal(size=3000) ** 3
     h, b = cch_histogram(pts, curvature, radius=0.07, bins=60)
     got = cooccurrence_sum(pts, b, inverted_pmf(h), 0.07)
-    np.testing.assert_allclose(got, cch_saliency(pts, curvature, radius=0.07, bins=60), rtol=1e-9, atol=1e-18)
+    np.testing.assert_allclose(got, cch_paper_saliency(pts, curvature, radius=0.07, bins=60), rtol=1e-9, atol=1e-18)
 
 
 def test_cooccurrence_sum_hand_case_and_errors():

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cchsal import saliency_details
-from cchsal.cch import bins_for, cch_saliency
+from cchsal.cch import bins_for, cch_paper_saliency
 from cchsal.curvature import gaussian_curvature
 from cchsal.defaults import RADIUS_FRACTION, SPREAD_FRACTION
 from cchsal.regional import regional_cch_saliency
@@ -52,12 +52,12 @@ def test_the_functions_take_settings_bit_for_bit(cloud):
     assert np.array_equal(regional_cch_saliency(points, curvature, settings=settings),
                           regional_cch_saliency(points, curvature, radius=0.12, bins=40, quantization="clipped"))  # fmt: skip
     paper = dataclasses.replace(settings, spread=None)
-    assert np.array_equal(cch_saliency(points, curvature, settings=paper),
-                          cch_saliency(points, curvature, radius=0.12, bins=40, quantization="clipped"))  # fmt: skip
+    assert np.array_equal(cch_paper_saliency(points, curvature, settings=paper),
+                          cch_paper_saliency(points, curvature, radius=0.12, bins=40, quantization="clipped"))  # fmt: skip
     tiled = tiled_cch(points, curvature, settings=settings, tiles=3, scheduler="sync")
     assert np.array_equal(tiled.saliency, regional_cch_saliency(points, curvature, settings=settings))
     tiled_paper = tiled_cch(points, curvature, method="cch-paper", settings=settings, tiles=3, scheduler="sync")
-    assert np.array_equal(tiled_paper.saliency, cch_saliency(points, curvature, settings=paper))
+    assert np.array_equal(tiled_paper.saliency, cch_paper_saliency(points, curvature, settings=paper))
 
 
 def test_the_methods_take_settings():
@@ -67,14 +67,14 @@ def test_the_methods_take_settings():
     assert np.array_equal(result.saliency, saliency_details(points, faces, radius_fraction=0.05, spread=0.25).saliency)
     assert result.parameters == settings.parameters()
     paper = saliency_details(points, faces, method="cch-paper", settings=dataclasses.replace(settings, spread=None))
-    expected = cch_saliency(points, gaussian_curvature(points, faces), radius=settings.radius)
+    expected = cch_paper_saliency(points, gaussian_curvature(points, faces), radius=settings.radius)
     assert np.array_equal(paper.saliency, expected)
 
 
 @pytest.mark.parametrize(
     ("call", "error", "match"),
     [
-        (lambda p, c, s: cch_saliency(p, c, radius=0.1, settings=s), TypeError, "give settings or radius"),
+        (lambda p, c, s: cch_paper_saliency(p, c, radius=0.1, settings=s), TypeError, "give settings or radius"),
         (lambda p, c, s: regional_cch_saliency(p, c, bins=9, settings=s), TypeError, "give settings or bins"),
         (lambda p, c, s: regional_cch_saliency(p, c, settings={"radius": 0.1}), TypeError, "settings must be a CCHSettings"),
         (lambda p, c, s: regional_cch_saliency(p, c, settings=dataclasses.replace(s, spread=None)), ValueError,

@@ -834,15 +834,15 @@ def test_target_equal_to_face_count_returns_the_mesh():
 
 def test_saliency_weights_eq7_by_hand():
     s = np.arange(10.0)  # 30th percentile with linear interpolation: 0.3 * 9 = 2.7
-    np.testing.assert_array_equal(saliency_weights(s), [0, 1, 2, 300, 400, 500, 600, 700, 800, 900])
+    np.testing.assert_array_equal(saliency_weights(s, mode="paper"), [0, 1, 2, 300, 400, 500, 600, 700, 800, 900])
     np.testing.assert_array_equal(
-        saliency_weights([0.5, 0.1, 0.2, 0.4], lam=2.0, alpha_percentile=50), [1.0, 0.1, 0.2, 0.8]
+        saliency_weights([0.5, 0.1, 0.2, 0.4], lam=2.0, alpha_percentile=50, mode="paper"), [1.0, 0.1, 0.2, 0.8]
     )
     # alpha equal to a value: >= alpha is amplified
-    np.testing.assert_array_equal(saliency_weights([1.0, 1.0, 3.0], lam=10, alpha_percentile=0), [10, 10, 30])
+    np.testing.assert_array_equal(saliency_weights([1.0, 1.0, 3.0], lam=10, alpha_percentile=0, mode="paper"), [10, 10, 30])
     # a saliency of 0 everywhere weighs every quadric by 0: refused (test_meaningless_answers.py)
     with pytest.raises(ValueError, match="saliency is 0 at every vertex"):
-        saliency_weights(np.zeros(4))
+        saliency_weights(np.zeros(4), mode="paper")
 
 
 # ----------------------------------------------------------------- errors
@@ -901,9 +901,9 @@ def test_private_plane_weighting_is_checked():
         (np.array([]), {}, ValueError, r"saliency must have shape \(n,\) with n >= 1"),
         (np.array([1.0, np.inf]), {}, ValueError, "saliency has 1 NaN or infinite"),
         (np.array([1.0, -2.0]), {}, ValueError, "saliency must be >= 0; got 1 negative"),
-        (np.ones(3), {"lam": 0}, ValueError, "lam must be a finite number > 0"),
-        (np.ones(3), {"alpha_percentile": 101}, ValueError, r"alpha_percentile must be in \[0, 100\]"),
-        (np.ones(3), {"alpha_percentile": "30"}, TypeError, "alpha_percentile must be a number"),
+        (np.ones(3), {"lam": 0, "mode": "paper"}, ValueError, "lam must be a finite number > 0"),
+        (np.ones(3), {"alpha_percentile": 101, "mode": "paper"}, ValueError, r"alpha_percentile must be in \[0, 100\]"),
+        (np.ones(3), {"alpha_percentile": "30", "mode": "paper"}, TypeError, "alpha_percentile must be a number"),
         (["x"], {}, TypeError, "saliency must be an"),
     ],
 )
@@ -915,13 +915,13 @@ def test_saliency_weights_errors(saliency, kwargs, error, match):
 # ----------------------------------------------------------------- saliency_weights(mode="normalized")
 
 
-def test_saliency_weights_paper_mode_is_the_default_and_bit_exact():
+def test_saliency_weights_paper_mode_is_one_flag_away_and_bit_exact():
     rng = np.random.default_rng(3)
     s = np.where(rng.random(200) < 0.5, 0.0, rng.exponential(1e-5, 200))
     alpha = np.percentile(s, 30.0)
     expected = np.where(s >= alpha, 100.0 * s, s)
-    np.testing.assert_array_equal(saliency_weights(s), expected)
     np.testing.assert_array_equal(saliency_weights(s, mode="paper"), expected)
+    np.testing.assert_array_equal(saliency_weights(s), saliency_weights(s, mode="rank"))  # the default
 
 
 def test_saliency_weights_normalized_by_hand():
@@ -954,7 +954,7 @@ def test_normalized_weights_keep_zero_saliency_regions_from_collapsing():
     points, faces = noisy_sphere(3)
     saliency = np.where(points[:, 0] > 0.0, 0.0, 1.0 + points[:, 1] ** 2)
     target = 200
-    paper_points, _ = simplify(points, faces, target_faces=target, weights=saliency_weights(saliency))
+    paper_points, _ = simplify(points, faces, target_faces=target, weights=saliency_weights(saliency, mode="paper"))
     normal_points, normal_faces = simplify(points, faces, target_faces=target,
                                            weights=saliency_weights(saliency, mode="normalized"))  # fmt: skip
     assert len(normal_faces) == target
@@ -996,7 +996,7 @@ def test_rank_weights_are_bounded_and_depend_on_the_order_only():
 
 def test_rank_weights_cap_scales_with_the_reduction():
     from cchsal.defaults import RANK_FULL_REDUCTION
-    from cchsal.simplify import rank_reduction
+    from cchsal.simplification import rank_reduction
 
     s = np.arange(100.0)
     full = saliency_weights(s, mode="rank", cap=9, start_percentile=0)
@@ -1039,7 +1039,7 @@ def test_rank_weights_keep_salient_detail_without_losing_the_rest():
         return 0.5 * (m["mean_ab"] + m["mean_ba"]), np.sqrt(np.maximum(d2, 0)).mean()
 
     plain = errors(simplify(points, faces, target_faces=1000))
-    from cchsal.simplify import rank_reduction
+    from cchsal.simplification import rank_reduction
 
     from cchsal.defaults import QEM_PLACEMENT
 
@@ -1060,13 +1060,14 @@ def test_rank_weights_keep_salient_detail_without_losing_the_rest():
         ({"mode": "rank", "lam": 10}, ValueError, "lam applies to eq. 7"),
         ({"mode": "rank", "floor": 1}, ValueError, "floor applies to eq. 7"),
         ({"mode": "normalized", "cap": 2}, ValueError, "cap applies to mode='rank' only"),
-        ({"start_percentile": 50}, ValueError, "start_percentile applies to mode='rank' only"),
-        ({"reduction": 0.5}, ValueError, "reduction applies to mode='rank' only"),
+        ({"mode": "paper", "start_percentile": 50}, ValueError, "start_percentile applies to mode='rank' only"),
+        ({"mode": "paper", "reduction": 0.5}, ValueError, "reduction applies to mode='rank' only"),
         ({"mode": "rank", "reduction": 1.5}, ValueError, r"reduction must be in \[0, 1\]"),
         ({"mode": "rank", "reduction": "all"}, TypeError, "reduction must be a number"),
         ({"mode": "normalized", "floor": 0}, ValueError, "floor must be a finite number > 0"),
         ({"mode": "normalized", "floor": "1"}, TypeError, "floor must be a positive number"),
-        ({"floor": 1.0}, ValueError, "floor applies to mode='normalized' only"),
+        ({"mode": "paper", "floor": 1.0}, ValueError, "floor applies to mode='normalized' only"),
+        ({"lam": 10}, ValueError, "lam applies to eq. 7"),  # the default mode is "rank"
     ],
 )
 def test_saliency_weights_mode_errors(kwargs, error, match):

@@ -322,7 +322,7 @@ def test_cli_simplify_matches_the_library(tmp_path):
         "file": (["--weights", str(tmp_path / "s.npy")], saliency_weights(values, mode="rank", reduction=reduction),
                  "plain"),
         "paper": (["--weights", "cch", "--weight-mode", "paper", "--curvature", "auto", "--quantization", "uniform"],
-                  saliency_weights(values), "weighted"),
+                  saliency_weights(values, mode="paper"), "weighted"),
         "normalized": (["--weight-mode", "normalized"], saliency_weights(values, mode="normalized"), "weighted"),
         # the default: rank weights from the default saliency, plain placement with the default hold
         "cch-default": (["--weights", "cch"], saliency_weights(values, mode="rank", reduction=reduction), "plain"),

@@ -1,6 +1,6 @@
 """Tiled, out-of-core CCH against the single-machine kernels on the same input.
 
-The truth here is :func:`cchsal.cch.cch_saliency` / :func:`cch_histogram` (themselves tested
+The truth here is :func:`cchsal.cch.cch_paper_saliency` / :func:`cch_histogram` (themselves tested
 against a brute-force O(N^2) twin in test_cch.py), ``np.percentile`` and
 :func:`cchsal.curvature.gaussian_curvature` run untiled; the halo invariant is checked
 by brute force.
@@ -15,7 +15,7 @@ import pytest
 from cchsal import _optional, tiling
 from cchsal.tiling import engine, executors, selection, tasks
 from cchsal.tiling.layout import plan_layout
-from cchsal.cch import cch_histogram, cch_saliency
+from cchsal.cch import cch_histogram, cch_paper_saliency
 from cchsal.regional import regional_cch_saliency
 from cchsal.settings import CCHSettings
 from cchsal.curvature import gaussian_curvature
@@ -48,7 +48,7 @@ def uneven_cloud(rng, n_background=30_000, n_cluster=20_000):
 def cloud():
     points, curvature = uneven_cloud(np.random.default_rng(7))
     histogram, _ = cch_histogram(points, curvature, radius=RADIUS)
-    saliency = cch_saliency(points, curvature, radius=RADIUS)
+    saliency = cch_paper_saliency(points, curvature, radius=RADIUS)
     return points, curvature, histogram, saliency
 
 
@@ -105,7 +105,7 @@ def test_balanced_split_evens_the_pair_counts(cloud, tmp_path):
 def test_clipped_quantization_exact_percentiles(cloud):
     points, curvature, _, _ = cloud
     histogram, _ = cch_histogram(points, curvature, radius=RADIUS, quantization="clipped")
-    saliency = cch_saliency(points, curvature, radius=RADIUS, quantization="clipped")
+    saliency = cch_paper_saliency(points, curvature, radius=RADIUS, quantization="clipped")
     result = tiled_cch(points, curvature, radius=RADIUS, quantization="clipped", tiles=3, scheduler="sync", method="cch-paper")
     assert_same(result, histogram, saliency)
     assert result.bounds == tuple(float(v) for v in np.percentile(curvature, [1.0, 99.0]))
@@ -278,7 +278,7 @@ def test_auto_curvature_matches_untiled(bunny_cloud):
     np.testing.assert_allclose(result.curvature, curvature, rtol=1e-9, atol=1e-9 * np.abs(curvature).max())
     # the fits see the same neighbors in the same order, so the values agree exactly here
     assert np.array_equal(result.histogram, histogram)
-    np.testing.assert_allclose(result.saliency, cch_saliency(points, curvature), rtol=1e-12)
+    np.testing.assert_allclose(result.saliency, cch_paper_saliency(points, curvature), rtol=1e-12)
 
 
 def test_curvature_of_outliers_found_beyond_the_halo():
@@ -345,7 +345,7 @@ def test_own_local_cluster_of_processes():
         result = tiled_cch(points, curvature, radius=0.1, tiles=2, n_workers=2, method="cch-paper", scheduler="processes")
     assert result.n_workers == 2 and "cluster_start" in result.timings
     assert np.array_equal(result.histogram, cch_histogram(points, curvature, radius=0.1)[0])
-    np.testing.assert_allclose(result.saliency, cch_saliency(points, curvature, radius=0.1), rtol=1e-12)
+    np.testing.assert_allclose(result.saliency, cch_paper_saliency(points, curvature, radius=0.1), rtol=1e-12)
 
 
 def test_missing_dask_is_a_clear_import_error(monkeypatch):
@@ -427,7 +427,7 @@ def test_chunked_las_round_trip_keeps_every_point_and_dimension(tmp_path, suffix
     points, curvature = uneven_cloud(rng, 12_000, 8_000)
     original = write_las(tmp_path / f"in{suffix}", points, rng)
     file_points = read(tmp_path / f"in{suffix}").points
-    expected = cch_saliency(file_points, curvature, radius=RADIUS)
+    expected = cch_paper_saliency(file_points, curvature, radius=RADIUS)
     out = tmp_path / f"out{suffix}"
     result = saliency_file(
         tmp_path / f"in{suffix}", out, curvature=curvature, radius=RADIUS, tiles=3, scheduler="sync", method="cch-paper", chunk_size=3_001
@@ -456,7 +456,7 @@ def test_las_with_a_saliency_dimension_is_overwritten_and_auto_curvature(tmp_pat
     points = rng.random((3000, 3)) * (1, 1, 0.05)
     write_las(tmp_path / "in.las", points, rng, point_format=6, extra="saliency")
     file_points = read(tmp_path / "in.las").points
-    expected = cch_saliency(file_points, gaussian_curvature(file_points))
+    expected = cch_paper_saliency(file_points, gaussian_curvature(file_points))
     saliency_file(tmp_path / "in.las", tmp_path / "out.las", tiles=2, scheduler="sync", method="cch-paper", chunk_size=1_000)
     back = laspy.read(tmp_path / "out.las")
     assert list(back.point_format.extra_dimension_names) == ["saliency"]
@@ -469,7 +469,7 @@ def test_memory_mapped_npy_and_ply_sources(tmp_path):
 
     rng = np.random.default_rng(12)
     points, curvature = uneven_cloud(rng, 6_000, 4_000)
-    expected = cch_saliency(points, curvature, radius=RADIUS)
+    expected = cch_paper_saliency(points, curvature, radius=RADIUS)
     np.save(tmp_path / "points.npy", points)
     write_ply(tmp_path / "points.ply", points)
     for name in ("points.npy", "points.ply"):

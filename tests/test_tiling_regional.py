@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from cchsal.cch import cch_histogram, cch_saliency, histogram_totals, self_saliency_sums
+from cchsal.cch import cch_histogram, cch_paper_saliency, histogram_totals, self_saliency_sums
 from cchsal.neighbors import build_grid
 from cchsal.regional import regional_cch_saliency
 from cchsal.settings import CCHSettings
@@ -66,7 +66,7 @@ def test_paper_method_still_bit_identical(sheet):
     points, curvature, histogram = sheet
     result = tiled_cch(points, curvature, radius=RADIUS, tiles=6, scheduler="sync", method="cch-paper")
     assert np.array_equal(result.histogram, histogram)
-    assert np.array_equal(result.saliency, cch_saliency(points, curvature, radius=RADIUS))
+    assert np.array_equal(result.saliency, cch_paper_saliency(points, curvature, radius=RADIUS))
 
 
 def test_each_cross_tile_pair_is_visited_once(sheet, tmp_path):

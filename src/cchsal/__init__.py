@@ -13,8 +13,8 @@ trimesh (``trimesh.registration.icp``). ``cchsal.simplify(...)`` is the function
 
 The modules' former names (``cchsal.simplify``, ``cchsal.metro``, ``cchsal.register``,
 ``cchsal.render``, ``cchsal.keypoints``) are kept as deprecated import aliases for
-``from cchsal.simplify import simplify`` and the like; the attribute ``cchsal.simplify`` is
-the function.
+``from cchsal.simplify import simplify`` and the like (each use warns); the attribute
+``cchsal.simplify`` is the function.
 
 >>> import cchsal
 >>> from cchsal.synthetic import sphere_mesh
@@ -26,11 +26,10 @@ the function.
 
 __version__ = "0.2.0"
 
-import sys as _sys
-
+from cchsal import _deprecation
 from cchsal import data  # the shipped models: cchsal.data.path("bunny")
 from cchsal import distance, keypoint_detection, methods, registration, rendering, sampling, simplification
-from cchsal.cch import bins_for, cch_histogram, cch_saliency, inverted_pmf, quantize
+from cchsal.cch import bins_for, cch_histogram, cch_paper_saliency, inverted_pmf, quantize
 from cchsal.curvature import gaussian_curvature, mean_curvature, principal_curvatures
 from cchsal.distance import MetroResult, metro
 from cchsal.errors import InputError
@@ -48,12 +47,14 @@ from cchsal.simplification import saliency_weights, simplify
 from cchsal.smooth import gaussian_smooth
 from cchsal.tiling import TiledResult, saliency_file, tiled_cch, tiled_cch_saliency
 
-# The modules' former names, for `from cchsal.render import render` in older code. They
-# are entries of sys.modules only, so that the package attributes stay the functions.
-for _old, _module in {"simplify": simplification, "metro": distance, "register": registration,
-                      "render": rendering, "keypoints": keypoint_detection}.items():  # fmt: skip
-    _sys.modules.setdefault(f"{__name__}.{_old}", _module)
-del _old, _module
+# The modules' former names, for `from cchsal.render import render` in older code: entries of
+# sys.modules only (so that the package attributes stay the functions) whose every attribute
+# read warns. And the functions' former names, which warn too (docs/design.md, "Names").
+_deprecation.alias_modules(__name__, {
+    "simplify": "simplification", "metro": "distance", "register": "registration", "render": "rendering",
+    "keypoints": "keypoint_detection",
+})  # fmt: skip
+__getattr__ = _deprecation.module_getattr(__name__, {"cch_saliency": "cchsal.cch.cch_paper_saliency"})
 
 __all__ = [
     "__version__",
@@ -68,7 +69,7 @@ __all__ = [
     "TiledResult",
     "bins_for",
     "cch_histogram",
-    "cch_saliency",
+    "cch_paper_saliency",
     "coarse_register",
     "cooccurrence_sum",
     "data",

@@ -18,12 +18,12 @@ at the end, and S_i is formed from integer sums, so H is identical and S is
 bit-identical whatever the number of threads. The kernels are serial and release the
 GIL; :mod:`cchsal._threads` runs them over tasks in Python threads, which compiles in a
 fraction of the time of ``parallel=True`` kernels (a first run's wait). When centers and neighbors are the same
-cloud (:func:`cch_histogram`, :func:`cch_saliency`) each unordered pair is visited once
+cloud (:func:`cch_histogram`, :func:`cch_paper_saliency`) each unordered pair is visited once
 and credited to both ends; :func:`partial_histogram` / :func:`partial_saliency` (tiles
 against a halo) visit every ordered pair.
 
 The kernel layer, on a :class:`cchsal.neighbors.RadiusGrid`, is what both
-:func:`cch_saliency` and the tiled engine (:mod:`cchsal.tiling`) run, so that the two
+:func:`cch_paper_saliency` and the tiled engine (:mod:`cchsal.tiling`) run, so that the two
 cannot drift apart:
 
 * :func:`self_histogram` (eq. 1, self-join) and :func:`partial_histogram` (centers
@@ -45,6 +45,7 @@ import numba
 import numpy as np
 from numba import njit
 
+from cchsal._deprecation import module_getattr
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values, one_of, percentile_pair, positive_int
 from cchsal.defaults import CLIP_PERCENTILES
@@ -258,7 +259,7 @@ def _self_saliency_kernel(start, stop, side, packed, radius, grid, nbins, max_ch
 
 # ------------------------------------------------------------------------------ kernel layer
 #
-# The steps of eqs. 1-5 as public functions on a RadiusGrid. cch_histogram, cch_saliency
+# The steps of eqs. 1-5 as public functions on a RadiusGrid. cch_histogram, cch_paper_saliency
 # and the tiled engine (cchsal.tiling) all call these, so "tiled == untiled" rests on one
 # implementation of each step: the self-join histogram, the per-point integer sums of
 # eq. 5 (with the choice between the packed and the general kernel), and their rounding.
@@ -800,7 +801,7 @@ def cch_histogram(
     return self_histogram(grid, point_bins, bins), point_bins
 
 
-def cch_saliency(
+def cch_paper_saliency(
     points,
     curvature,
     *,
@@ -850,7 +851,7 @@ def cch_saliency(
     --------
     >>> import numpy as np
     >>> pts = np.array([[0.0, 0, 0], [1, 0, 0], [5, 0, 0]])
-    >>> cch_saliency(pts, [0.0, 1.0, 1.0], radius=1.5, bins=2).round(3).tolist()
+    >>> cch_paper_saliency(pts, [0.0, 1.0, 1.0], radius=1.5, bins=2).round(3).tolist()
     [0.1, 0.05, 0.0]
     """
     points, radius, bins, point_bins = _prepare(points, curvature, settings, radius, bins, quantization, clip_percentiles)
@@ -861,3 +862,8 @@ def cch_saliency(
     totals = histogram_totals(histogram)
     kept, hsum = self_saliency_sums(grid, point_bins, histogram, totals=totals)
     return saliency_from_sums(kept, hsum, *totals)
+
+
+# cch_saliency was the paper's CCH before the regional CCH became method "cch": the name
+# now says which method it computes (docs/design.md, "Names"); the old one warns.
+__getattr__ = module_getattr(__name__, {"cch_saliency": f"{__name__}.cch_paper_saliency"})

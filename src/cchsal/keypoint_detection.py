@@ -37,6 +37,7 @@ from numba import njit
 
 import cchsal._optional as extras
 from cchsal._threads import run_tasks, task_bounds
+from cchsal._deprecation import ALIASES, warn
 from cchsal._validate import as_faces, as_points, as_values, from_local_transform, local_frame, positive, positive_int
 from cchsal.defaults import NMS_RADIUS_SPACINGS
 from cchsal.neighbors import build_grid, check_pairs, check_radius
@@ -255,9 +256,9 @@ def keypoint_response(points, faces=None, *, saliency=None, method="cch", smooth
 
 def keypoints(
     points,
+    faces=None,
     saliency=None,
     *,
-    faces=None,
     count=None,
     fraction=None,
     radius=None,
@@ -273,12 +274,14 @@ def keypoints(
     ----------
     points : (n, 3) float
         Mesh vertices or point cloud.
-    saliency : (n,) float, optional
-        The field to detect on, one value per point (any scale: only its order matters).
-        Default: computed by ``cchsal.saliency(points, faces, method=method, **options)``.
     faces : (f, 3) int, optional
         Triangles, passed to the saliency method (some need them); the detector itself
         works on the points.
+    saliency : (n,) float, optional
+        The field to detect on, one value per point (any scale: only its order matters).
+        Default: computed by ``cchsal.saliency(points, faces, method=method, **options)``.
+        (The former order ``keypoints(points, saliency)``, a 1-D array second, still works
+        and warns.)
     count : int, optional
         Return exactly this many keypoints (at most ``n``). When fewer maxima than that
         exist at ``radius``, the radius shrinks by a factor sqrt(2) until enough do (at
@@ -334,10 +337,15 @@ def keypoints(
     >>> from cchsal.synthetic import sphere_mesh
     >>> points, faces = sphere_mesh(1.0, subdivisions=3)
     >>> field = points[:, 2] ** 2            # largest at the two poles
-    >>> idx = keypoints(points, field, count=2, radius=0.5)
+    >>> idx = keypoints(points, saliency=field, count=2, radius=0.5)
     >>> np.round(np.abs(points[idx, 2]), 6)
     array([1., 1.])
     """
+    if faces is not None and np.ndim(faces) == 1 and np.size(faces):  # keypoints(points, saliency), the former order
+        if saliency is not None:
+            raise TypeError("keypoints(points, faces, saliency): faces must be an (f, 3) array; got a 1-D array")
+        warn("keypoints(points, saliency)", "keypoints(points, faces, saliency) or keypoints(points, saliency=...)")
+        faces, saliency = None, faces
     points = as_points(points)
     n = len(points)
     if faces is not None:
@@ -557,3 +565,7 @@ def coarse_register(
         source_indices=source_indices,
         target_indices=target_indices,
     )
+
+
+#: keypoints(points, saliency), the order before faces came second: still accepted, with a warning.
+ALIASES["keypoints(points, saliency)"] = "keypoints(points, faces, saliency)"

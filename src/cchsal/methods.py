@@ -5,14 +5,25 @@
 CLI's ``--method`` choices are its keys, and the README's method table is checked against
 it (``tests/test_pipeline.py``).
 
+Names
+-----
+A method is named by its :data:`METHODS` key, hyphenated (``"cch-paper"``), as the CLI's
+``--method`` spells it. Its row function here is the key in snake case plus ``_method``
+(:func:`cch_paper_method`), a name no module and no array-level function has. The
+array-level function a row runs (arrays in, saliency out) is named for what it computes,
+``<algorithm>_saliency``; where that spelling is a key in snake case plus ``_saliency``, it
+computes that method (:func:`cchsal.cch.cch_paper_saliency` is ``"cch-paper"``,
+:func:`cchsal.lee.lee_saliency` is ``"lee"``); the default ``"cch"``, the regional CCH, is
+:func:`cchsal.regional.regional_cch_saliency`. :attr:`Method.computes` names it for each row.
+
 Adding a method
 ---------------
 Write one function with the shared signature and add one row::
 
-    def my_method(points, faces=None, *, curvature="auto", my_option=1.0) -> SaliencyResult:
+    def my_method_method(points, faces=None, *, curvature="auto", my_option=1.0) -> SaliencyResult:
         ...
 
-    METHODS["my-method"] = Method("my-method", my_method, "one line for the docs", ...)
+    METHODS["my-method"] = Method("my-method", my_method_method, "one line for the docs", ...)
 
 (or add it to the literal table at the bottom of this module).
 
@@ -50,12 +61,13 @@ from typing import Callable
 
 import numpy as np
 
+from cchsal._deprecation import module_getattr
 from cchsal._validate import as_points, one_of, positive
 from cchsal.baselines import cluster_saliency, spectral_saliency, surface_variation_saliency
 from cchsal.baselines.cluster import DEFAULT_NEIGHBORS, default_clusters
 from cchsal.baselines.spectral import DEFAULT_EIGENVALUES, DEFAULT_TARGET_VERTICES
 from cchsal.baselines.surface_variation import default_scales
-from cchsal.cch import cch_saliency
+from cchsal.cch import cch_paper_saliency
 from cchsal.curvature import GAUSSIAN_METHODS as GAUSSIAN_ESTIMATORS
 from cchsal.curvature import MEAN_METHODS as MEAN_ESTIMATORS
 from cchsal.curvature import curvature_values
@@ -63,7 +75,7 @@ from cchsal.defaults import CLIP_PERCENTILES, DEFAULT_QUANTIZATION, LEE_SCALES, 
 from cchsal.lee import lee_default_eps, lee_saliency
 from cchsal.neighbors import check_pairs
 from cchsal.regional import regional_cch_saliency
-from cchsal.settings import CCHSettings, EqualPointsError, cch_radius, settings_or_options  # noqa: F401 - cch_radius is public here too
+from cchsal.settings import CCHSettings, EqualPointsError, cch_radius, check_cch_options, settings_or_options  # noqa: F401 - cch_radius is public here too
 
 
 @dataclass
@@ -132,6 +144,8 @@ class Method:
         True if the method needs triangles (a point cloud is refused).
     reference : str
         Where the method comes from.
+    computes : str
+        The array-level function the row runs, as a dotted name (module docstring, "Names").
     """
 
     name: str
@@ -141,6 +155,7 @@ class Method:
     curvature_methods: tuple = ()
     needs_faces: bool = False
     reference: str = ""
+    computes: str = ""
 
     @property
     def options(self) -> tuple:
@@ -173,7 +188,7 @@ def _cch_inputs(points, faces, curvature, settings, options: dict):
     return settings, values, curvature_method, time.perf_counter() - t0
 
 
-def cch(
+def cch_method(
     points,
     faces=None,
     *,
@@ -189,7 +204,7 @@ def cch(
     """Regional CCH saliency of Gaussian curvature, cchsal's default: ``"cch"``.
 
     The paper's histogram (same curvature, radius, bins and quantization as
-    :func:`cch_paper`), then the mean self-information ``-log P`` of each point's bin pairs
+    :func:`cch_paper_method`), then the mean self-information ``-log P`` of each point's bin pairs
     over its ball, spread by a Gaussian of ``sigma = spread x radius``
     (:func:`cchsal.regional.regional_cch_saliency`; measured in benchmarks/log/saliency-default.md).
 
@@ -198,7 +213,7 @@ def cch(
     points, faces, curvature
         As in the module docstring; ``curvature`` names a Gaussian estimator.
     radius, radius_fraction, bins, quantization, clip_percentiles
-        As in :func:`cch_paper`.
+        As in :func:`cch_paper_method`.
     spread : float
         Gaussian spread as a fraction of the radius; default 0.5
         (:data:`cchsal.defaults.SPREAD_FRACTION`); 0 turns it off.
@@ -227,7 +242,7 @@ def cch(
     return SaliencyResult(s, values, "cch", curvature_method, parameters, timings)
 
 
-def cch_paper(
+def cch_paper_method(
     points,
     faces=None,
     *,
@@ -241,9 +256,9 @@ def cch_paper(
 ) -> SaliencyResult:
     """CCH saliency exactly as the paper (docs/method.rst, section 'CCH saliency', eqs. 1–5) of Gaussian curvature: ``"cch-paper"``.
 
-    :func:`cchsal.cch.cch_saliency` with the pipeline's defaults (radius 4 % of the bbox
+    :func:`cchsal.cch.cch_paper_saliency` with the pipeline's defaults (radius 4 % of the bbox
     diagonal, ``bins_for(n)`` bins, uniform quantization), bit for bit the default of
-    cchsal before the regional pipeline (:func:`cch`) replaced it.
+    cchsal before the regional pipeline (:func:`cch_method`) replaced it.
 
     Parameters
     ----------
@@ -271,14 +286,14 @@ def cch_paper(
     ------
     ValueError
         Both ``radius`` and ``radius_fraction``; a default radius of 0 (all points equal);
-        anything :func:`cchsal.cch.cch_saliency` refuses.
+        anything :func:`cchsal.cch.cch_paper_saliency` refuses.
     """
     options = dict(radius=radius, radius_fraction=radius_fraction, bins=bins, quantization=quantization,
                    clip_percentiles=clip_percentiles, spread=None)  # fmt: skip
     settings, values, curvature_method, seconds = _cch_inputs(points, faces, curvature, settings, options)
     timings = {"curvature": seconds}
     t0 = time.perf_counter()
-    s = cch_saliency(points, values, settings=settings)
+    s = cch_paper_saliency(points, values, settings=settings)
     timings["saliency"] = time.perf_counter() - t0
     parameters = settings.parameters()
     return SaliencyResult(s, values, "cch-paper", curvature_method, parameters, timings)
@@ -297,7 +312,7 @@ def _check_lee_balls(points, eps, scales) -> None:
         check_pairs(points, ball, "eps", label=f"eps {base:.4g} (the largest scale's ball: 4 x {largest:g} x eps = {ball:.4g})")
 
 
-def lee(points, faces=None, *, curvature="auto", eps: float | None = None, scales=LEE_SCALES) -> SaliencyResult:
+def lee_method(points, faces=None, *, curvature="auto", eps: float | None = None, scales=LEE_SCALES) -> SaliencyResult:
     """Mesh saliency of Lee, Varshney and Jacobs 2005 (docs/method.rst, section 'Lee mesh saliency') of mean curvature.
 
     Parameters
@@ -342,7 +357,7 @@ def _timed(function, *args, **kwargs):
     return values, time.perf_counter() - t0
 
 
-def absh(points, faces=None, *, curvature="auto") -> SaliencyResult:
+def absh_method(points, faces=None, *, curvature="auto") -> SaliencyResult:
     """``|H|``, the magnitude of the mean curvature (:func:`cchsal.baselines.abs_mean_curvature_saliency`).
 
     Raises
@@ -354,7 +369,7 @@ def absh(points, faces=None, *, curvature="auto") -> SaliencyResult:
     return SaliencyResult(np.abs(values), values, "absh", curvature_method, {}, {"curvature": seconds, "saliency": 0.0})
 
 
-def absk(points, faces=None, *, curvature="auto") -> SaliencyResult:
+def absk_method(points, faces=None, *, curvature="auto") -> SaliencyResult:
     """``|K|``, the magnitude of the Gaussian curvature (:func:`cchsal.baselines.abs_gaussian_curvature_saliency`).
 
     Raises
@@ -368,7 +383,7 @@ def absk(points, faces=None, *, curvature="auto") -> SaliencyResult:
     return SaliencyResult(np.abs(values), values, "absk", curvature_method, {}, {"curvature": seconds, "saliency": 0.0})
 
 
-def surface_variation(points, faces=None, *, scales=None, combine="mean", threshold=None) -> SaliencyResult:
+def surface_variation_method(points, faces=None, *, scales=None, combine="mean", threshold=None) -> SaliencyResult:
     """Multi-scale surface variation of Pauly et al. 2003 (:func:`cchsal.baselines.surface_variation_saliency`).
 
     Raises
@@ -382,7 +397,7 @@ def surface_variation(points, faces=None, *, scales=None, combine="mean", thresh
     return SaliencyResult(s, None, "surface-variation", None, parameters, {"saliency": seconds})
 
 
-def spectral(points, faces=None, *, target_vertices=None, eigenvalues=None, smoothing=True) -> SaliencyResult:
+def spectral_method(points, faces=None, *, target_vertices=None, eigenvalues=None, smoothing=True) -> SaliencyResult:
     """Spectral mesh saliency of Song et al. 2014 (:func:`cchsal.baselines.spectral_saliency`).
 
     Raises
@@ -399,7 +414,7 @@ def spectral(points, faces=None, *, target_vertices=None, eigenvalues=None, smoo
     return SaliencyResult(s, None, "spectral", None, parameters, {"saliency": seconds})
 
 
-def cluster(points, faces=None, *, clusters=None, neighbors=None, rng=0) -> SaliencyResult:
+def cluster_method(points, faces=None, *, clusters=None, neighbors=None, rng=0) -> SaliencyResult:
     """Cluster-based point set saliency of Tasse et al. 2015 (:func:`cchsal.baselines.cluster_saliency`).
 
     Raises
@@ -419,48 +434,56 @@ METHODS: dict[str, Method] = {
     row.name: row
     for row in (
         Method(
-            "cch", cch,
+            "cch", cch_method,
             "regional CCH saliency (the default): the paper's histogram, mean -log P of each point's bin pairs, "
             "Gaussian spread over the ball",
             curvature="gaussian", curvature_methods=GAUSSIAN_ESTIMATORS,
             reference="Wei, Gao, Ji, Chen, IEEE Access; Lee et al. 2005 for the spread; benchmarks/log/saliency-default.md",
+            computes="cchsal.regional.regional_cch_saliency",
         ),
         Method(
-            "cch-paper", cch_paper,
+            "cch-paper", cch_paper_method,
             "curvature co-occurrence histogram saliency exactly as the paper (eqs. 1-5)",
             curvature="gaussian", curvature_methods=GAUSSIAN_ESTIMATORS,
             reference="Wei, Gao, Ji, Chen, IEEE Access (the paper)",
+            computes="cchsal.cch.cch_paper_saliency",
         ),
         Method(
-            "lee", lee, "multi-scale center-surround mesh saliency of mean curvature (the paper's baseline)",
+            "lee", lee_method, "multi-scale center-surround mesh saliency of mean curvature (the paper's baseline)",
             curvature="mean", curvature_methods=MEAN_ESTIMATORS,
             reference="Lee, Varshney, Jacobs, Mesh saliency, SIGGRAPH 2005",
+            computes="cchsal.lee.lee_saliency",
         ),
         Method(
-            "absh", absh, "|H|, the magnitude of the mean curvature",
+            "absh", absh_method, "|H|, the magnitude of the mean curvature",
             curvature="mean", curvature_methods=MEAN_ESTIMATORS,
             reference="curvature magnitude, the baseline of Lee et al. 2005 and the eye-tracking benchmarks",
+            computes="cchsal.baselines.abs_mean_curvature_saliency",
         ),
         Method(
-            "absk", absk, "|K|, the magnitude of the Gaussian curvature",
+            "absk", absk_method, "|K|, the magnitude of the Gaussian curvature",
             curvature="gaussian", curvature_methods=GAUSSIAN_ESTIMATORS,
             reference="curvature magnitude",
+            computes="cchsal.baselines.abs_gaussian_curvature_saliency",
         ),
         Method(
-            "surface-variation", surface_variation,
+            "surface-variation", surface_variation_method,
             "multi-scale surface variation l0/(l0+l1+l2) of PCA neighborhoods (Pauly et al. 2003)",
             reference="Pauly, Keiser, Gross, Multi-scale feature extraction on point-sampled surfaces, Eurographics 2003",
+            computes="cchsal.baselines.surface_variation_saliency",
         ),
         Method(
-            "spectral", spectral,
+            "spectral", spectral_method,
             "spectral irregularity of the mesh Laplacian's log spectrum (Song et al. 2014; meshes only)",
             needs_faces=True,
             reference="Song, Liu, Martin, Rosin, Mesh saliency via spectral processing, ACM TOG 2014",
+            computes="cchsal.baselines.spectral_saliency",
         ),
         Method(
-            "cluster", cluster,
+            "cluster", cluster_method,
             "cluster uniqueness and spatial distribution of FPFH clusters (Tasse et al. 2015)",
             reference="Tasse, Kosinka, Dodgson, Cluster-based point set saliency, ICCV 2015",
+            computes="cchsal.baselines.cluster_saliency",
         ),
     )
 }  # fmt: skip
@@ -510,9 +533,13 @@ def check_method_options(method: str, curvature="auto", **options) -> None:
                 f"curvature must be one of {', '.join(map(repr, row.curvature_methods))} for method {method!r} "
                 f"({row.curvature} curvature); got {curvature!r}"
             )
-    if row.function in (cch, cch_paper):
-        from cchsal.settings import check_cch_options
-
+    if row.function in (cch_method, cch_paper_method):
         check_cch_options(**{name: value for name, value in options.items() if name != "settings"})
-    elif row.function is lee:
+    elif row.function is lee_method:
         positive(options.get("eps"), "eps", allow_none=True)
+# The row functions' former names (cchsal.methods.cch, .lee, ...), which read as the modules
+# cchsal.cch and cchsal.lee: they warn (docs/design.md, "Names").
+__getattr__ = module_getattr(__name__, {
+    old: f"{__name__}.{old}_method"
+    for old in ("cch", "cch_paper", "lee", "absh", "absk", "surface_variation", "spectral", "cluster")
+})  # fmt: skip

@@ -103,7 +103,7 @@ def saliency(
     **options
         The method's own options (see each function in :mod:`cchsal.methods`). For
         ``"cch"`` (the default, regional CCH: :func:`cchsal.regional.regional_cch_saliency`)
-        and ``"cch-paper"`` (the paper's eqs. 1–5 exactly, :func:`cchsal.cch.cch_saliency`):
+        and ``"cch-paper"`` (the paper's eqs. 1–5 exactly, :func:`cchsal.cch.cch_paper_saliency`):
         ``radius`` (model units; default ``radius_fraction`` × bbox diagonal),
         ``radius_fraction`` (default 0.04), ``bins`` (default
         :func:`cchsal.cch.bins_for` ``(n)``), ``quantization`` (``"uniform"``, the paper's,

@@ -19,7 +19,7 @@ curvature, bins, radius and quantization) and changes the two steps after it:
 benchmarks/log/saliency-default.md holds the measurements behind each choice (bump precision
 under noise, stability under resampling and noise, share of zeros, renders, time) and the
 candidates that lost. The paper's pipeline stays available unchanged:
-``cchsal.saliency(..., method="cch-paper")`` is :func:`cchsal.cch.cch_saliency`.
+``cchsal.saliency(..., method="cch-paper")`` is :func:`cchsal.cch.cch_paper_saliency`.
 
 :func:`cooccurrence_sum` evaluates ``S_i = sum_{j in B(i)} W[b_i, b_j]`` (or the mean
 over the ball) for any table ``W``; eq. 5 is the case ``W = Pbar``. It walks the one

@@ -4,7 +4,7 @@
 ``quantization`` / ``clip_percentiles`` / ``spread`` and the points into a frozen
 :class:`CCHSettings`, with every check done and the pair budget of its balls
 (:func:`cchsal.neighbors.check_pairs`) already passed. The saliency methods
-(:mod:`cchsal.methods`), :func:`cchsal.cch.cch_saliency` and
+(:mod:`cchsal.methods`), :func:`cchsal.cch.cch_paper_saliency` and
 :func:`cchsal.regional.regional_cch_saliency`, the tiled engine (:func:`cchsal.tiling.tiled_cch`,
 and each :class:`cchsal.tiling.tasks.TileTask`) and ``cchsal info`` take a
 :class:`CCHSettings` or resolve one here, so the default radius, the all-equal error, the

@@ -32,7 +32,8 @@ import numpy as np
 from numba import njit
 
 from cchsal._validate import as_faces, as_points, local_frame, normal_turn, positive, positive_int
-from cchsal.defaults import MAX_NORMAL_TURN_LIBRARY, QEM_ALPHA_PERCENTILE, QEM_HOLD, QEM_LAMBDA, QEM_WEIGHT_MODE_LIBRARY
+from cchsal.defaults import MAX_NORMAL_TURN_LIBRARY, QEM_ALPHA_PERCENTILE, QEM_HOLD, QEM_LAMBDA, QEM_PLACEMENT_LIBRARY
+from cchsal.defaults import QEM_WEIGHT_MODE
 from cchsal.defaults import RANK_FULL_REDUCTION
 from cchsal.defaults import RANK_WEIGHT_CAP, RANK_WEIGHT_START
 
@@ -74,12 +75,11 @@ NORMALIZED_FLOOR = 1.0
 # --------------------------------------------------------------------------- weights
 
 
-def saliency_weights(saliency, *, lam=None, alpha_percentile=None, mode=QEM_WEIGHT_MODE_LIBRARY, floor=None,
+def saliency_weights(saliency, *, lam=None, alpha_percentile=None, mode=QEM_WEIGHT_MODE, floor=None,
                      cap=None, start_percentile=None, reduction=None):
     """Per-vertex simplification weights from saliency (the paper's eq. 7, or a bounded variant).
 
-    ``mode="paper"`` (default, :data:`cchsal.defaults.QEM_WEIGHT_MODE_LIBRARY`; the CLI and the
-    experiments use ``"rank"``, :data:`cchsal.defaults.QEM_WEIGHT_MODE_CLI`):
+    ``mode="paper"`` (eq. 7 exactly; ``cchsal simplify --weight-mode paper``):
     ``W(v) = lam * S(v)`` where ``S(v) >= alpha`` and
     ``W(v) = S(v)`` elsewhere, with ``alpha`` the ``alpha_percentile``-th percentile of the
     saliency values, exactly as eq. 7 is written.
@@ -108,9 +108,11 @@ def saliency_weights(saliency, *, lam=None, alpha_percentile=None, mode=QEM_WEIG
         Percentile of ``saliency`` that sets eq. 7's threshold alpha, in [0, 100] (the
         paper's 30 %, the default). Computed with :func:`numpy.percentile`'s default
         linear interpolation. ``"paper"`` and ``"normalized"`` only.
-    mode : {"paper", "normalized", "rank"}, optional
-        ``"paper"``: eq. 7 as written. ``"normalized"``: eq. 7 on the saliency divided by
-        its mean, floored. ``"rank"``: the bounded rank ramp (see Notes).
+    mode : {"rank", "paper", "normalized"}, optional
+        Default ``"rank"`` (:data:`cchsal.defaults.QEM_WEIGHT_MODE`, the CLI's too): the
+        bounded rank ramp. ``"paper"``: eq. 7 as written (it gives every vertex with S = 0 a
+        zero quadric: half the bunny collapses for free). ``"normalized"``: eq. 7 on the
+        saliency divided by its mean, floored.
     floor : float, optional
         Smallest weight of ``mode="normalized"``, > 0; default :data:`NORMALIZED_FLOOR`.
     cap : float, optional
@@ -177,7 +179,7 @@ def saliency_weights(saliency, *, lam=None, alpha_percentile=None, mode=QEM_WEIG
 
     Examples
     --------
-    >>> saliency_weights([0.0, 1.0, 2.0, 3.0], lam=10, alpha_percentile=50)
+    >>> saliency_weights([0.0, 1.0, 2.0, 3.0], lam=10, alpha_percentile=50, mode="paper")
     array([ 0.,  1., 20., 30.])
     >>> saliency_weights([0.0, 1.0, 2.0, 3.0], lam=10, alpha_percentile=50, mode="normalized")
     array([ 1.        ,  1.        , 13.33333333, 20.        ])
@@ -199,7 +201,7 @@ def saliency_weights(saliency, *, lam=None, alpha_percentile=None, mode=QEM_WEIG
     if mode == "rank":
         for name, value in (("lam", lam), ("alpha_percentile", alpha_percentile), ("floor", floor)):
             if value is not None:
-                raise ValueError(f"{name} applies to eq. 7 (mode='paper' or 'normalized'), not to mode='rank'")
+                raise ValueError(f"{name} applies to eq. 7 (mode='paper' or 'normalized'), not to mode='rank' (the default)")
         return _rank_weights(values, cap, start_percentile, reduction)
     for name, value in (("cap", cap), ("start_percentile", start_percentile), ("reduction", reduction)):
         if value is not None:
@@ -900,7 +902,7 @@ def _collapse_loop(positions, quadrics, cost_quadrics, separate, faces, edges, b
 # --------------------------------------------------------------------------- public API
 
 
-def simplify(points, faces, *, target_faces, weights=None, placement="weighted", hold=None, max_normal_turn=None):
+def simplify(points, faces, *, target_faces, weights=None, placement=QEM_PLACEMENT_LIBRARY, hold=None, max_normal_turn=None):
     """Simplify a triangle mesh to ``target_faces`` faces by quadric edge collapse.
 
     Garland and Heckbert's QEM (1997) with optional per-vertex weights (the paper's

@@ -17,7 +17,7 @@ function                                 works on               from
 from cchsal.baselines.cluster import cluster_saliency, fpfh
 from cchsal.baselines.curvature_magnitude import abs_gaussian_curvature_saliency, abs_mean_curvature_saliency
 from cchsal.baselines.spectral import spectral_saliency
-from cchsal.baselines.surface_variation import surface_variation, surface_variation_saliency
+from cchsal.baselines.surface_variation import surface_variation_by_scale, surface_variation_saliency
 
 __all__ = [
     "abs_gaussian_curvature_saliency",
@@ -25,6 +25,6 @@ __all__ = [
     "cluster_saliency",
     "fpfh",
     "spectral_saliency",
-    "surface_variation",
+    "surface_variation_by_scale",
     "surface_variation_saliency",
 ]

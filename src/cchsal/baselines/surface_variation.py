@@ -27,11 +27,15 @@ Computer Graphics Forum 22(3) (Eurographics 2003), 281-289.
 
 from __future__ import annotations
 
+import sys
+import types
+
 import numpy as np
 
+from cchsal._deprecation import module_getattr, warn
 from cchsal._validate import as_faces, as_points, one_of, positive, positive_int
 
-__all__ = ["SCALE_FACTORS", "default_scales", "surface_variation", "surface_variation_saliency"]
+__all__ = ["SCALE_FACTORS", "default_scales", "surface_variation_by_scale", "surface_variation_saliency"]
 
 #: Neighborhood sizes of the default scales, as multiples of ``auto_neighbors(n)``.
 SCALE_FACTORS = (0.5, 1.0, 1.5, 2.0)
@@ -69,7 +73,7 @@ def _as_scales(scales, n):
     return tuple(sorted(set(values)))
 
 
-def surface_variation(points, scales, *, workers: int = -1) -> np.ndarray:
+def surface_variation_by_scale(points, scales, *, workers: int = -1) -> np.ndarray:
     """``sigma_k(p)`` of every point at every neighborhood size ``k`` in ``scales``.
 
     Parameters
@@ -95,7 +99,7 @@ def surface_variation(points, scales, *, workers: int = -1) -> np.ndarray:
     >>> import numpy as np
     >>> rng = np.random.default_rng(0)
     >>> plane = np.column_stack([rng.random(200), rng.random(200), np.zeros(200)])
-    >>> float(surface_variation(plane, [10]).max()) < 1e-12
+    >>> float(surface_variation_by_scale(plane, [10]).max()) < 1e-12
     True
     """
     from scipy.spatial import cKDTree
@@ -180,9 +184,25 @@ def surface_variation_saliency(
         threshold = positive(threshold, "threshold")
     elif threshold is not None:
         raise ValueError(f"threshold is used by combine='count' only; got combine={combine!r}")
-    sigma = surface_variation(points, _as_scales(scales, len(points)), workers=workers)
+    sigma = surface_variation_by_scale(points, _as_scales(scales, len(points)), workers=workers)
     if combine == "mean":
         return sigma.mean(axis=0)
     if combine == "max":
         return sigma.max(axis=0)
     return (sigma > threshold).mean(axis=0)
+
+
+# The function surface_variation_by_scale was `surface_variation`, the name of this module: the
+# package attribute cchsal.baselines.surface_variation was the function or the module depending
+# on the import order. It is the module now; calling it, or importing the old function name
+# from it, still works and warns (docs/design.md, "Names").
+__getattr__ = module_getattr(__name__, {"surface_variation": f"{__name__}.surface_variation_by_scale"})
+
+
+class _CallableModule(types.ModuleType):
+    def __call__(self, *args, **kwargs):
+        warn("calling the module cchsal.baselines.surface_variation", "surface_variation_by_scale")
+        return surface_variation_by_scale(*args, **kwargs)
+
+
+sys.modules[__name__].__class__ = _CallableModule

@@ -10,6 +10,11 @@ from pathlib import Path
 
 from cchsal.cli.common import EXIT_INTERNAL, EXIT_OK, Parser, about, command, percent_or_fraction, stderr_progress
 from cchsal.errors import InputError
+from cchsal.defaults import SEED_CLI
+from cchsal.experiments.methods import run_methods_experiment
+from cchsal.experiments.registration import run_registration_experiment
+from cchsal.experiments.reproduce import STEPS, reproduce
+from cchsal.experiments.simplification import run_simplification_experiment
 
 
 @contextlib.contextmanager
@@ -68,7 +73,7 @@ def add_experiment_registration(experiments) -> None:
     p.add_argument("--models", nargs="+", default=None, metavar="MODEL", help="cow, bunny, horse or mesh paths")
     p.add_argument("--fractions", nargs="+", type=percent_or_fraction, default=None, metavar="P", help="e.g. 1%% 10%% 50%%")
     p.add_argument("--trials", type=int, default=None, help="axes per setting (default: per model, see the docs)")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int, default=SEED_CLI)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--quiet", action="store_true")
 
@@ -106,7 +111,7 @@ def add_experiment_simplification(experiments) -> None:
     p.add_argument("--quick", action="store_true", help="cow only, 1000 faces, the default CCH plus one combination")
     p.add_argument("--models", nargs="+", default=None, metavar="MODEL", help="cow, bunny, horse or mesh paths")
     p.add_argument("--targets", nargs="+", type=int, default=None, metavar="N", help="target faces (default 500 1000 2000 5000)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the Metro samples")
+    p.add_argument("--seed", type=int, default=SEED_CLI, help="seed of the Metro samples")
     p.add_argument("--no-renders", action="store_true", help="skip the renders (plots and tables only)")
     p.add_argument("--quiet", action="store_true")
 

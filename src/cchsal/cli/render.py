@@ -7,6 +7,14 @@ import os
 from pathlib import Path
 
 from cchsal.cli.common import EXIT_OK, about, check_existing_file, check_output, command, read_surface
+from cchsal.cli.common import EXIT_OK, about, check_output, command, read_surface
+from cchsal.curvature import gaussian_curvature
+from cchsal.pipeline import saliency
+from cchsal.errors import InputError
+from cchsal.defaults import DEFAULT_METHOD, RENDER_CLIM_CLI, RENDER_SCALAR_CLI
+from cchsal.io import read_values
+from cchsal.methods import METHODS
+from cchsal.rendering import render, save_png, write_html
 
 
 def _size_arg(text: str):
@@ -46,7 +54,7 @@ def add_render(sub) -> None:
     p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD, help="saliency method for --scalar saliency")
     p.add_argument("--views", type=int, choices=(1, 4), default=1, help="1 view, or 4 in a 2x2 mosaic")
     p.add_argument("--size", type=_size_arg, default=(800, 800), metavar="WxH", help="image size (default 800x800)")
-    p.add_argument("--clim", choices=("minmax", "robust"), default="robust",
+    p.add_argument("--clim", choices=("minmax", "robust"), default=RENDER_CLIM_CLI,
                    help="color range: min..max, or the 1st..99th percentile (default robust)")  # fmt: skip
     p.add_argument("--cmap", default="jet", help="colormap name (default jet)")
     p.add_argument("--up", choices=("x", "y", "z"), default="y", help="the model's up axis (default y)")

@@ -16,6 +16,11 @@ from cchsal.errors import InputError
 from cchsal.io import mesh_problems
 from cchsal.neighbors import neighbor_counts
 from cchsal.settings import resolve_cch_settings
+from cchsal.defaults import DEFAULT_METHOD, DEFAULT_QUANTIZATION, RADIUS_FRACTION, SEED_CLI, SPREAD_FRACTION
+from cchsal.diagnostics import result_warnings
+from cchsal.sampling import sample_by_saliency, sample_count
+from cchsal.tiling import TILED_METHODS, saliency_file
+import cchsal.data
 
 # --------------------------------------------------------------------------- saliency
 
@@ -252,7 +257,7 @@ def add_sample(sub) -> None:
         help="fraction of the points to keep: 10%% or 0.1",
     )  # fmt: skip
     p.add_argument("--mode", choices=("weighted", "top"), default="weighted", help="default: weighted")
-    p.add_argument("--seed", type=int, default=0, help="seed of --mode weighted (default 0)")
+    p.add_argument("--seed", type=int, default=SEED_CLI, help=f"seed of --mode weighted (default {SEED_CLI})")
     add_saliency_options(p)
     p.add_argument("--quiet", action="store_true", help="no progress or summary")
 

@@ -11,6 +11,16 @@ import numpy as np
 from cchsal.cli.common import EXIT_OK, about, check_output, command, compute, keywords_in_cli_words, method_options
 from cchsal.cli.common import read_mesh
 from cchsal.errors import InputError
+from cchsal._validate import normal_turn
+from cchsal.defaults import (
+    MAX_NORMAL_TURN_CLI, MAX_NORMAL_TURN_EQ7, QEM_ALPHA_PERCENTILE, QEM_LAMBDA, QEM_PLACEMENT, QEM_PLACEMENT_EQ7,
+    QEM_WEIGHT_MODE as DEFAULT_WEIGHT_MODE, RANK_FULL_REDUCTION, RANK_WEIGHT_CAP, RANK_WEIGHT_START,
+    SEED_CLI, SIMPLIFY_CCH_CURVATURE, SIMPLIFY_CCH_QUANTIZATION, SIMPLIFY_WEIGHTS_CLI,
+)
+from cchsal.distance import metro
+from cchsal.io import read_values, write
+from cchsal.methods import METHODS, curvature_choices
+from cchsal.simplification import PLACEMENTS, WEIGHT_MODES, rank_reduction, saliency_weights, simplify
 
 #: The library keywords that `cchsal simplify` passes straight from an option.
 _SIMPLIFY_OPTIONS = {
@@ -252,7 +262,7 @@ def add_metro(sub) -> None:
     p.add_argument("a", metavar="A", help="first mesh (the original)")
     p.add_argument("b", metavar="B", help="second mesh (e.g. the simplified one)")
     p.add_argument("--samples", type=int, default=None, metavar="N", help="face samples per direction (default 10 per face)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the sample positions (default 0)")
+    p.add_argument("--seed", type=int, default=SEED_CLI, help=f"seed of the sample positions (default {SEED_CLI})")
     p.add_argument("--quiet", action="store_true", help="no progress (the results are still printed)")
 
 

@@ -40,6 +40,7 @@ import cchsal.data
 import cchsal._optional as extras
 from cchsal._validate import bbox_diagonal
 from cchsal.defaults import DEFAULT_QUANTIZATION, RADIUS_FRACTION
+from cchsal.defaults import DEFAULT_QUANTIZATION, QEM_WEIGHT_MODE, RADIUS_FRACTION
 from cchsal.errors import InputError
 from cchsal.rendering import color_limits, render, save_png
 
@@ -617,7 +618,7 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
     ``FIG8_POINT_FRACTION`` most salient points
     (:func:`cchsal.sampling.sample_by_saliency` with ``mode="top"``), (d) the mesh
     simplified by CCH-weighted QEM (:func:`cchsal.simplification.simplify` with
-    :func:`cchsal.simplification.saliency_weights` in the package's ``QEM_WEIGHT_MODE_CLI``, eq. 7
+    :func:`cchsal.simplification.saliency_weights` in the package's ``QEM_WEIGHT_MODE``, eq. 7
     on S / mean(S) floored at 1: eq. 7 as written collapses the zero-saliency half of the
     bunny, benchmarks/log/results-simplification.md) to 5 % of its faces — "95 %
     simplified" read as 95 % of the faces removed — drawn with its edges.
@@ -648,7 +649,7 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
         with clock.step(f"simplify_{name}"), warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             simple_points, simple_faces = simplify(points, faces, target_faces=target,
-                                                   weights=saliency_weights(result.saliency, mode=QEM_WEIGHT_MODE_CLI))  # fmt: skip
+                                                   weights=saliency_weights(result.saliency, mode=QEM_WEIGHT_MODE))  # fmt: skip
         notes.extend(f"{name}: simplify warned: {w.message}" for w in caught)
         limits = color_limits(result.saliency, SALIENCY_CLIM)
         with clock.step("render"):
@@ -669,7 +670,7 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
     with clock.step("compose"):
         image_size = compose_panels(out / "fig8.png", panels, captions, columns=4, title=title, panel_size=_panel(quick))
     parameters = {"runs": runs, "point_fraction": FIG8_POINT_FRACTION, "removed_fraction": FIG8_REMOVED_FRACTION,
-                  "weight_mode": QEM_WEIGHT_MODE_CLI,
+                  "weight_mode": QEM_WEIGHT_MODE,
                   "sampling": "top", "clim": SALIENCY_CLIM}  # fmt: skip
     return _result("fig8", title, out / "fig8.png", image_size, parameters, clock, notes)
 

@@ -74,6 +74,9 @@ import cchsal._optional as extras
 from cchsal._validate import positive_int
 from cchsal.defaults import DEFAULT_QUANTIZATION, QEM_ALPHA_PERCENTILE, QEM_LAMBDA, QEM_PLACEMENT, QEM_PLACEMENT_EQ7
 from cchsal.defaults import QEM_WEIGHT_MODE_CLI
+from cchsal.defaults import (
+    DEFAULT_QUANTIZATION, QEM_ALPHA_PERCENTILE, QEM_LAMBDA, QEM_PLACEMENT, QEM_PLACEMENT_EQ7, QEM_WEIGHT_MODE,
+)
 from cchsal.errors import InputError
 from cchsal.experiments import ExperimentResult
 
@@ -108,7 +111,7 @@ WEIGHT_MODES = ("paper", "normalized", "rank")
 #: The mode the Fig. 10/11 outputs call "Lee-QEM" and "CCH-QEM", and the CLI's default:
 #: eq. 7 as written collapses the zero-saliency half of the bunny and the horse (see the
 #: module notes and benchmarks/log/results-simplification.md).
-DEFAULT_WEIGHT_MODE = QEM_WEIGHT_MODE_CLI
+DEFAULT_WEIGHT_MODE = QEM_WEIGHT_MODE
 #: Other weight schemes measured at FIG10_TARGET in a full run, name -> description; the
 #: evidence for choosing "normalized" (floor 1) among them.
 CANDIDATE_SCHEMES = {

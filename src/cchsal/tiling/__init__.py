@@ -1,4 +1,4 @@
-"""Out-of-core, tiled CCH saliency: the same numbers as :func:`cchsal.cch.cch_saliency`, for clouds that do not fit.
+"""Out-of-core, tiled CCH saliency: the same numbers as :func:`cchsal.cch.cch_paper_saliency`, for clouds that do not fit.
 
 The CCH (eq. 1) is a sum over center points, and every term of a center only involves
 the points within the ball radius ``r`` of it. So space is cut into tiles; a tile's task
@@ -11,7 +11,7 @@ the curvature range of the whole cloud: its minimum and maximum (``"uniform"``) 
 percentiles (``"clipped"``), found exactly by a streaming selection
 (:func:`exact_percentiles`), so that the bins, and therefore H and S, are those of
 ``np.percentile`` on the whole array. Both passes run the kernel layer of
-:mod:`cchsal.cch` that :func:`cchsal.cch.cch_saliency` runs.
+:mod:`cchsal.cch` that :func:`cchsal.cch.cch_paper_saliency` runs.
 
 Modules, each importing only those before it (:mod:`cchsal.tiling.engine` describes
 the passes):

@@ -240,7 +240,7 @@ def tiled_cch(
     ``method="cch"``: the same result as ``regional_cch_saliency(points, curvature, ...)``
     (:mod:`cchsal.regional`, cchsal's default): H and S bit for bit (its ball sums are
     fixed-point integers, given the whole cloud's bounds here).
-    ``method="cch-paper"``: as ``cch_saliency(points, curvature, ...)``: H bit for bit, S
+    ``method="cch-paper"``: as ``cch_paper_saliency(points, curvature, ...)``: H bit for bit, S
     bit for bit (eq. 5 is summed in integers per point and rounded once).
 
     Parameters
@@ -255,7 +255,7 @@ def tiled_cch(
         (the source treated as a point cloud, faces ignored). Otherwise one Gaussian curvature value per point in input order.
     method : {"cch", "cch-paper"}
         The regional CCH (:func:`cchsal.regional.regional_cch_saliency`) or the paper's
-        eq. 5 (:func:`cchsal.cch.cch_saliency`).
+        eq. 5 (:func:`cchsal.cch.cch_paper_saliency`).
     radius : float, optional
         Ball radius r; default ``radius_fraction`` of the bounding-box diagonal.
     radius_fraction : float, optional
@@ -331,7 +331,7 @@ def tiled_cch(
     Examples
     --------
     >>> import numpy as np
-    >>> from cchsal.cch import cch_saliency
+    >>> from cchsal.cch import cch_paper_saliency
     >>> from cchsal.regional import regional_cch_saliency
     >>> rng = np.random.default_rng(0)
     >>> points, curvature = rng.random((3000, 3)), rng.normal(size=3000)
@@ -339,7 +339,7 @@ def tiled_cch(
     >>> bool(np.array_equal(result.saliency, regional_cch_saliency(points, curvature, radius=0.1)))
     True
     >>> paper = tiled_cch(points, curvature, method="cch-paper", radius=0.1, tiles=4, scheduler="sync")
-    >>> bool(np.array_equal(paper.saliency, cch_saliency(points, curvature, radius=0.1)))
+    >>> bool(np.array_equal(paper.saliency, cch_paper_saliency(points, curvature, radius=0.1)))
     True
     """
     cch_options = dict(radius=radius, radius_fraction=radius_fraction, bins=bins, quantization=quantization,
@@ -628,7 +628,7 @@ def tiled_cch_saliency(source, curvature="auto", **options) -> np.ndarray:
     Returns
     -------
     saliency : (n,) float64
-        In input order; equal to :func:`cchsal.cch.cch_saliency` on the same input.
+        In input order; equal to :func:`cchsal.cch.cch_paper_saliency` on the same input.
 
     Raises
     ------

@@ -6,7 +6,7 @@ from core points near the tile's edge to its halo points. :func:`tile_histogram`
 self-join of :func:`cchsal.cch.self_histogram` / :func:`cchsal.cch.self_saliency_sums`
 within the core, :func:`cchsal.cch.partial_histogram` /
 :func:`cchsal.cch.partial_saliency_sums` from the border to the halo) and
-:func:`cchsal.cch.saliency_from_sums` rounds S once, as :func:`cchsal.cch.cch_saliency`
+:func:`cchsal.cch.saliency_from_sums` rounds S once, as :func:`cchsal.cch.cch_paper_saliency`
 does for the whole cloud.
 
 The engine's tasks visit every pair across a tile boundary once (:mod:`cchsal.tiling.cross`):
@@ -197,11 +197,11 @@ class TileTask:
 
 # The tile kernels. A tile's ordered pairs with a core center are the pairs within the core
 # (a self-join: each unordered pair visited once and credited to both ends, as
-# cch_saliency does for the whole cloud) plus the pairs from core points near the border
+# cch_paper_saliency does for the whole cloud) plus the pairs from core points near the border
 # to halo points (the general kernels, halo points as neighbors only). Halo-halo pairs
 # are never visited. Measured at 1M bunny points, r = 4 %, one thread: 33 CPU s through
 # partial_histogram + partial_saliency on the whole tile (every ordered pair visited from
-# its center), 11 s for cch_saliency's self-join.
+# its center), 11 s for cch_paper_saliency's self-join.
 
 
 def _border(core, rectangle, axes, radius):
@@ -270,7 +270,7 @@ def tile_saliency(core, core_bins, halo, halo_bins, radius, histogram, *, border
     Returns
     -------
     saliency : (c,) float64
-        Bit-identical to :func:`cchsal.cch.cch_saliency` at these points: the kept counts
+        Bit-identical to :func:`cchsal.cch.cch_paper_saliency` at these points: the kept counts
         and H sums of eq. 5 are integers, added up exactly, and rounded once.
 
     Raises
