@@ -811,24 +811,15 @@ def cch_paper_saliency(
     clip_percentiles=CLIP_PERCENTILES,
     settings: CCHSettings | None = None,
 ):
-    """CCH saliency of every point (eqs. 1–5).
+    """CCH saliency of every point (eqs. 1–5): method ``"cch-paper"``.
 
     Parameters
     ----------
-    points : (n, 3) float
-    curvature : (n,) float
-        Gaussian curvature per point.
-    radius : float, optional
-        Ball radius r; default 4 % of the bounding-box diagonal.
-    bins : int, optional
-        Number of bins k; default :func:`bins_for` ``(n)``.
-    quantization : {"uniform", "clipped"}
-        See :func:`quantize`.
-    clip_percentiles : (2,) float
-        Percentiles bounding the ``"clipped"`` quantization.
-    settings : CCHSettings, optional
-        All of the above at once, from :func:`cchsal.settings.resolve_cch_settings` (then
-        leave them out).
+    points, curvature, radius, bins, quantization, clip_percentiles, settings
+        As in :func:`cch_histogram`: (n, 3) points, (n,) Gaussian curvature, the ball
+        radius (default 4 % of the bounding-box diagonal), the bins (default
+        :func:`bins_for` ``(n)``), the quantization and its percentiles, or all of those as
+        one :class:`cchsal.settings.CCHSettings`.
 
     Returns
     -------

@@ -94,15 +94,8 @@ def check_spread(spread) -> float:
     return float(spread)
 
 
-def check_cch_options(
-    *,
-    radius=None,
-    radius_fraction=None,
-    bins=None,
-    quantization: str = DEFAULT_QUANTIZATION,
-    clip_percentiles=CLIP_PERCENTILES,
-    spread=None,
-) -> None:
+def check_cch_options(*, radius=None, radius_fraction=None, bins=None, quantization: str = DEFAULT_QUANTIZATION,
+                      clip_percentiles=CLIP_PERCENTILES, spread=None) -> None:  # fmt: skip
     """The CCH options alone, checked before any data is read or any curvature computed.
 
     Raises
@@ -145,12 +138,8 @@ def cch_radius(points, *, radius=None, radius_fraction=None, diagonal: float | N
     Returns
     -------
     float
-
-    Raises
-    ------
-    ValueError, TypeError
-        Both given; a value that is not a finite number > 0; all points equal without
-        ``radius`` (the relative radius would be 0).
+        In model units. Raises ValueError or TypeError for both given, a value that is not
+        a finite number > 0, or all points equal without ``radius`` (:class:`EqualPointsError`).
     """
     check_cch_options(radius=radius, radius_fraction=radius_fraction)
     if radius is not None:

@@ -11,10 +11,7 @@ from pathlib import Path
 from cchsal.cli.common import EXIT_INTERNAL, EXIT_OK, Parser, about, command, percent_or_fraction, stderr_progress
 from cchsal.errors import InputError
 from cchsal.defaults import SEED_CLI
-from cchsal.experiments.methods import run_methods_experiment
-from cchsal.experiments.registration import run_registration_experiment
-from cchsal.experiments.reproduce import STEPS, reproduce
-from cchsal.experiments.simplification import run_simplification_experiment
+from cchsal.experiments import methods, registration, reproduce, simplification  # called through the module
 
 
 @contextlib.contextmanager
@@ -54,9 +51,23 @@ def _say_result(ui, result) -> int:
     return EXIT_OK
 
 
+def _experiment_command(experiments, name, run, *, out, quick, models=False, seed=None, **text):
+    """An experiment's parser with the options they share: --out, --quick, --quiet (and --models, --seed)."""
+    p = command(experiments, name, run=run, **text)
+    p.add_argument("--out", default=out, help=f"output folder (default {out})")
+    p.add_argument("--quick", action="store_true", help=quick)
+    if models:
+        p.add_argument("--models", nargs="+", default=None, metavar="MODEL", help="cow, bunny, horse or mesh paths")
+    if seed is not None:
+        p.add_argument("--seed", type=int, default=SEED_CLI, help=seed)
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return p
+
+
 def add_experiment_registration(experiments) -> None:
-    p = command(
-        experiments, "registration", run=run_experiment_registration,
+    p = _experiment_command(
+        experiments, "registration", run_experiment_registration, out="report/registration",
+        quick="cow only, 4 fractions, 3 axes, 45-degree hard case", models=True, seed="seed of the trials",
         help="ICP registration of saliency-sampled points (paper III-B, Fig. 9)",
         description=(
             "Sample each model by CCH, Lee, uniform random and voxel grid, rotate the sample and "
@@ -68,14 +79,9 @@ def add_experiment_registration(experiments) -> None:
             "  cchsal experiment registration --quick --out /tmp/registration      # < 1 min"
         ),
     )  # fmt: skip
-    p.add_argument("--out", default="report/registration", help="output folder (default report/registration)")
-    p.add_argument("--quick", action="store_true", help="cow only, 4 fractions, 3 axes, 45-degree hard case")
-    p.add_argument("--models", nargs="+", default=None, metavar="MODEL", help="cow, bunny, horse or mesh paths")
     p.add_argument("--fractions", nargs="+", type=percent_or_fraction, default=None, metavar="P", help="e.g. 1%% 10%% 50%%")
     p.add_argument("--trials", type=int, default=None, help="axes per setting (default: per model, see the docs)")
-    p.add_argument("--seed", type=int, default=SEED_CLI)
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    p.add_argument("--quiet", action="store_true")
 
 
 def run_experiment_registration(args, ui) -> int:
@@ -83,7 +89,7 @@ def run_experiment_registration(args, ui) -> int:
 
     _check_seed(args)
     with about(None, ("fractions", "trials")), _output_folder(args.out):
-        result = run_registration_experiment(
+        result = registration.run_registration_experiment(
             models=args.models, out_dir=args.out, fractions=args.fractions, quick=args.quick,
             trials=args.trials, seed=args.seed, plots=not args.no_plots, progress=stderr_progress(args),
         )  # fmt: skip
@@ -91,8 +97,9 @@ def run_experiment_registration(args, ui) -> int:
 
 
 def add_experiment_simplification(experiments) -> None:
-    p = command(
-        experiments, "simplification", run=run_experiment_simplification,
+    p = _experiment_command(
+        experiments, "simplification", run_experiment_simplification, out="report/simplification",
+        quick="cow only, 1000 faces, the default CCH plus one combination", models=True, seed="seed of the Metro samples",
         help="QEM, Lee-QEM and CCH-QEM with Metro errors (paper III-C, Figs. 10 and 11)",
         description=(
             "Simplify each model with QEM, Lee-QEM and CCH-QEM (eq. 7 as written and the normalized "
@@ -107,13 +114,8 @@ def add_experiment_simplification(experiments) -> None:
             "  cchsal experiment simplification --models bunny --targets 1000 2000"
         ),
     )  # fmt: skip
-    p.add_argument("--out", default="report/simplification", help="output folder (default report/simplification)")
-    p.add_argument("--quick", action="store_true", help="cow only, 1000 faces, the default CCH plus one combination")
-    p.add_argument("--models", nargs="+", default=None, metavar="MODEL", help="cow, bunny, horse or mesh paths")
     p.add_argument("--targets", nargs="+", type=int, default=None, metavar="N", help="target faces (default 500 1000 2000 5000)")
-    p.add_argument("--seed", type=int, default=SEED_CLI, help="seed of the Metro samples")
     p.add_argument("--no-renders", action="store_true", help="skip the renders (plots and tables only)")
-    p.add_argument("--quiet", action="store_true")
 
 
 def run_experiment_simplification(args, ui) -> int:
@@ -121,7 +123,7 @@ def run_experiment_simplification(args, ui) -> int:
 
     _check_seed(args)
     with about(None, ("targets",)), _output_folder(args.out):
-        result = run_simplification_experiment(
+        result = simplification.run_simplification_experiment(
             models=args.models, out_dir=args.out, targets=args.targets, quick=args.quick, seed=args.seed,
             renders=not args.no_renders, progress=stderr_progress(args),
         )  # fmt: skip
@@ -129,8 +131,9 @@ def run_experiment_simplification(args, ui) -> int:
 
 
 def add_experiment_methods(experiments) -> None:
-    p = command(
-        experiments, "methods", run=run_experiment_methods,
+    _experiment_command(
+        experiments, "methods", run_experiment_methods, out="report/methods",
+        quick="smaller bump shapes and the cow only",
         help="every saliency method side by side: renders, bump precision under noise, stability, cost",
         description=(
             "Run every method of the method table (cchsal.experiments.methods.ROWS) on the shipped models and on "
@@ -143,16 +146,13 @@ def add_experiment_methods(experiments) -> None:
             "  cchsal experiment methods --quick --out /tmp/methods  # smaller shapes, the cow only"
         ),
     )  # fmt: skip
-    p.add_argument("--out", default="report/methods", help="output folder (default report/methods)")
-    p.add_argument("--quick", action="store_true", help="smaller bump shapes and the cow only")
-    p.add_argument("--quiet", action="store_true")
 
 
 def run_experiment_methods(args, ui) -> int:
     from cchsal.experiments.methods import run_methods_experiment
 
     with _output_folder(args.out):
-        result = run_methods_experiment(args.out, quick=args.quick, progress=stderr_progress(args))
+        result = methods.run_methods_experiment(args.out, quick=args.quick, progress=stderr_progress(args))
     return _say_result(ui, result)
 
 
@@ -195,12 +195,12 @@ def add_reproduce(sub) -> None:
             "  cchsal reproduce --out report --quick        # a few minutes\n"
             "  cchsal reproduce --out report                # everything, full size\n"
             "  cchsal reproduce --out report --only fig3 fig5\n\n"
-            f"steps: {', '.join(STEPS)}"
+            f"steps: {', '.join(reproduce.STEPS)}"
         ),
     )  # fmt: skip
     p.add_argument("--out", default="report", help="output folder (default: report)")
     p.add_argument("--quick", action="store_true", help="smaller inputs and fewer trials")
-    p.add_argument("--only", nargs="+", default=None, metavar="STEP", choices=list(STEPS), help="run only these steps")
+    p.add_argument("--only", nargs="+", default=None, metavar="STEP", choices=list(reproduce.STEPS), help="run only these steps")
     p.add_argument("--quiet", action="store_true")
 
 
@@ -208,7 +208,7 @@ def run_reproduce(args, ui) -> int:
     from cchsal.experiments.reproduce import reproduce
 
     with _output_folder(args.out):
-        results = reproduce(args.out, quick=args.quick, only=args.only, progress=stderr_progress(args))
+        results = reproduce.reproduce(args.out, quick=args.quick, only=args.only, progress=stderr_progress(args))
     failed = [r for r in results if r.status != "ok"]
     for r in results:
         ui.say(f"{r.name:9s} {r.status}  ({r.seconds:.1f} s)")

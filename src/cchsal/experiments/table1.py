@@ -398,7 +398,7 @@ def report(rows, extra, command, started, elapsed) -> str:
         pr = f"{paper[1] / paper[0]:.2f}" if paper else ""
         lines.append(
             f"| {r['name']} | {r['n_faces']:,} | {r['n_points']:,} | "
-            f"{r['cch_total']:.3f} ({r['cch_curvature']:.3f} + {r['cch_paper_saliency']:.3f}) | {r['cch_cpu']:.2f} | "
+            f"{r['cch_total']:.3f} ({r['cch_curvature']:.3f} + {r['cch_saliency']:.3f}) | {r['cch_cpu']:.2f} | "
             f"{r['lee_total']:.3f} ({r['lee_curvature']:.3f} + {r['lee_saliency']:.3f}) | {r['lee_cpu']:.2f} | "
             f"{r['lee_total'] / r['cch_total']:.2f} | {r['lee_cpu'] / r['cch_cpu']:.2f} | {pc} | {pl} | {pr} | "
             f"{r['load_start']:.1f} → {r['load_end']:.1f} |"
@@ -415,7 +415,7 @@ def report(rows, extra, command, started, elapsed) -> str:
     for r in rows:
         lines.append(
             f"| {r['name']} | {_fmt_pairs(r['cch_pairs_visited'])} | {_fmt_pairs(r['lee_pairs_gauss'])} | "
-            f"{_fmt_pairs(r['lee_pairs_maxima'])} | {r['cch_paper_saliency'] / r['cch_pairs_visited'] * 1e9:.2f}, "
+            f"{_fmt_pairs(r['lee_pairs_maxima'])} | {r['cch_saliency'] / r['cch_pairs_visited'] * 1e9:.2f}, "
             f"{r['cch_saliency_cpu'] / r['cch_pairs_visited'] * 1e9:.2f} | "
             f"{r['lee_saliency'] / r['lee_pairs_visited'] * 1e9:.2f}, "
             f"{r['lee_saliency_cpu'] / r['lee_pairs_visited'] * 1e9:.2f} | {r['peak_rss_mb']:.0f} |"
@@ -439,7 +439,7 @@ def report(rows, extra, command, started, elapsed) -> str:
         ("CCH pipeline wall time", "cch_total"),
         ("CCH pipeline CPU time", "cch_cpu"),
         ("CCH curvature wall time", "cch_curvature"),
-        ("CCH saliency wall time", "cch_paper_saliency"),
+        ("CCH saliency wall time", "cch_saliency"),
         ("CCH saliency CPU time", "cch_saliency_cpu"),
         ("CCH pairs visited", "cch_pairs_visited"),
         ("Lee pipeline wall time", "lee_total"),
