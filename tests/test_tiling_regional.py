@@ -4,12 +4,11 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from cchsal.cch import cch_histogram, cch_paper_saliency, histogram_totals, self_saliency_sums
+from cchsal.cch import cch_histogram, cch_paper_saliency, histogram_totals, kept_counts, self_saliency_sums
 from cchsal.neighbors import build_grid
 from cchsal.regional import regional_cch_saliency
 from cchsal.settings import CCHSettings
 from cchsal.tiling import PointSource, engine, tasks, tiled_cch
-from cchsal.cch import kept_counts
 from cchsal.tiling.cross import cross_saliency_sums
 from cchsal.tiling.layout import plan_layout
 

@@ -26,9 +26,10 @@ The modules' former names (``cchsal.simplify``, ``cchsal.metro``, ``cchsal.regis
 
 __version__ = "0.2.0"
 
-from cchsal import _deprecation
+from cchsal import (
+    _deprecation, distance, keypoint_detection, methods, registration, rendering, sampling, simplification,
+)
 from cchsal import data  # the shipped models: cchsal.data.path("bunny")
-from cchsal import distance, keypoint_detection, methods, registration, rendering, sampling, simplification
 from cchsal.cch import bins_for, cch_histogram, cch_paper_saliency, inverted_pmf, quantize
 from cchsal.curvature import gaussian_curvature, mean_curvature, principal_curvatures
 from cchsal.distance import MetroResult, metro

@@ -60,6 +60,8 @@ import numbers
 from dataclasses import dataclass
 
 import numpy as np
+from cchsal._validate import as_points
+from cchsal.neighbors import build_grid, check_radius
 
 __all__ = ["LEVEL_ROW_RADII", "LevelStack", "MAX_LEVEL", "build_levels", "check_neighbors", "check_seed", "count_bound", "level_sizes", "point_hashes", "point_levels", "top_level"]
 
@@ -297,8 +299,6 @@ def build_levels(points, levels, radius, top: int) -> LevelStack:
     LevelStack
         About ``2 n`` stacked points.
     """
-    from cchsal._validate import as_points
-    from cchsal.neighbors import build_grid, check_radius
 
     points = as_points(points)
     radius = check_radius(radius)

@@ -64,6 +64,11 @@ import numpy as np
 
 from cchsal._validate import as_faces, as_points, as_values, one_of
 from cchsal.defaults import EVALUATE_TOP
+from cchsal.errors import InputError
+from cchsal.io import read
+from cchsal.io._common import check_input_file
+from cchsal.io.npy import load_array
+from cchsal.transfer import face_to_vertex, nearest_transfer, vertex_to_face
 
 __all__ = [
     "DEFAULT_TOP",
@@ -341,7 +346,6 @@ def _kind(values, n_vertices, n_faces, given, name):
 
 
 def _to(values, kind, on, points, faces):
-    from cchsal.transfer import face_to_vertex, vertex_to_face
 
     if kind == on:
         return values
@@ -438,8 +442,6 @@ def evaluate(
     saliency = as_values(saliency, len(saliency), "saliency")
     ground_truth = as_values(ground_truth, len(ground_truth), "ground_truth")
     if ground_truth_points is not None:
-        from cchsal.transfer import nearest_transfer
-
         if points is None:
             raise ValueError("ground_truth_points needs points, the positions the saliency belongs to")
         points = as_points(points)
@@ -532,10 +534,7 @@ def load_values(path, *, attribute: str = "quality"):
     """
     import os
 
-    from cchsal.errors import InputError
 
-    from cchsal.io._common import check_input_file
-    from cchsal.io.npy import load_array
 
     path = os.fspath(path)
     suffix = os.path.splitext(path)[1].lower()
@@ -551,8 +550,6 @@ def load_values(path, *, attribute: str = "quality"):
                 lines = lines[1:]
             values = np.array([float(line.split(",")[0]) for line in lines])
         else:
-            from cchsal.io import read
-
             surface = read(path)
             if attribute not in surface.attributes:
                 found = ", ".join(sorted(surface.attributes)) or "none"
@@ -595,9 +592,7 @@ def load_mask(path) -> np.ndarray:
     """
     import os
 
-    from cchsal.errors import InputError
 
-    from cchsal.io.npy import load_array
 
     mask = load_array(os.fspath(path))
     if not isinstance(mask, np.ndarray) or mask.dtype.kind not in "biu":

@@ -41,6 +41,7 @@ from cchsal._deprecation import ALIASES, warn
 from cchsal._validate import as_faces, as_points, as_values, from_local_transform, local_frame, positive, positive_int
 from cchsal.defaults import NMS_RADIUS_SPACINGS
 from cchsal.neighbors import build_grid, check_pairs, check_radius
+from cchsal.pipeline import saliency as saliency_of
 from cchsal.smooth import gaussian_smooth
 from cchsal.walk import ball_ranges, point, range_buffers, squared_distance
 
@@ -238,8 +239,6 @@ def keypoint_response(points, faces=None, *, saliency=None, method="cch", smooth
     """
     points = as_points(points)
     if saliency is None:
-        from cchsal.pipeline import saliency as saliency_of
-
         if not isinstance(method, str):
             raise TypeError(f"method must be a saliency method name; got {type(method).__name__}")
         if options is not None and not isinstance(options, dict):

@@ -68,9 +68,7 @@ from cchsal.baselines.cluster import DEFAULT_NEIGHBORS, default_clusters
 from cchsal.baselines.spectral import DEFAULT_EIGENVALUES, DEFAULT_TARGET_VERTICES
 from cchsal.baselines.surface_variation import default_scales
 from cchsal.cch import cch_paper_saliency
-from cchsal.curvature import GAUSSIAN_METHODS as GAUSSIAN_ESTIMATORS
-from cchsal.curvature import MEAN_METHODS as MEAN_ESTIMATORS
-from cchsal.curvature import curvature_values
+from cchsal.curvature import GAUSSIAN_METHODS as GAUSSIAN_ESTIMATORS, MEAN_METHODS as MEAN_ESTIMATORS, curvature_values
 from cchsal.defaults import CLIP_PERCENTILES, DEFAULT_QUANTIZATION, LEE_SCALES, SPREAD_FRACTION
 from cchsal.lee import lee_default_eps, lee_saliency
 from cchsal.neighbors import check_pairs

@@ -33,6 +33,7 @@ from numba import njit
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import MAX_COORDINATE, as_points, positive, positive_int
 from cchsal.walk import CHUNK, SLACK, Grid, ball_chunks, ball_ranges, chunk_buffers, inside_chunk, squared_distance
+from cchsal.defaults import MAX_PAIRS
 
 #: Rows per radius along y and z. 2 (h = r/2) measured fastest on bunny samples: 1 visits
 #: ~1.6x more candidates, 3 spends more time on row lookups than it saves.
@@ -227,7 +228,6 @@ def max_pairs() -> float:
     """
     import os
 
-    from cchsal.defaults import MAX_PAIRS
 
     text = os.environ.get(MAX_PAIRS_VARIABLE)
     if text is None or not text.strip():

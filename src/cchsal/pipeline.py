@@ -15,6 +15,7 @@ import numpy as np
 
 from cchsal._validate import as_faces, as_points
 from cchsal.defaults import DEFAULT_METHOD
+from cchsal.io import read
 from cchsal.methods import METHODS, SaliencyResult, get
 
 __all__ = ["METHODS", "SaliencyResult", "as_geometry", "saliency", "saliency_details"]
@@ -31,8 +32,6 @@ def as_geometry(surface_or_points, faces=None):
         Points not (n, 3) finite numbers, faces not (f, 3) integers in ``[0, n)``.
     """
     if isinstance(surface_or_points, (str, os.PathLike)):
-        from cchsal.io import read
-
         surface_or_points = read(surface_or_points)
     if hasattr(surface_or_points, "points") and hasattr(surface_or_points, "faces"):
         points, mesh_faces = surface_or_points.points, surface_or_points.faces

@@ -58,7 +58,7 @@ def _other_work(cow):
     yield "tiled engine (cch, cch-paper)", lambda: [
         tiled_cch(points, method=m, tiles=4, scheduler="threads") for m in ("cch", "cch-paper")
     ]
-    yield "keypoints", lambda: keypoints(points, saliency(cow), faces=faces)
+    yield "keypoints", lambda: keypoints(points, saliency=saliency(cow), faces=faces)
     yield "simplification", lambda: simplify(points, faces, target_faces=len(faces) // 2,
                                              weights=saliency_weights(saliency(cow)))  # fmt: skip
     yield "neighbor counts", lambda: neighbor_counts(points, 0.05 * float(np.ptp(points, axis=0).max()))

@@ -437,6 +437,8 @@ def register(
         if init == "identity":
             init = None
         else:
+            # lazy: cchsal.keypoint_detection loads cchsal.pipeline and the saliency methods, which a
+            # plain ICP does not need; coarse_register also needs Open3D (an optional extra)
             from cchsal.keypoint_detection import coarse_register
 
             init = coarse_register(source, target).transform

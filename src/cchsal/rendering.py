@@ -44,6 +44,7 @@ import numpy as np
 import cchsal._optional as extras
 from cchsal._validate import as_faces, as_points, as_values, local_frame, one_of, positive, positive_int
 from cchsal.colors import colormap
+from cchsal.io import atomic_open
 
 __all__ = [
     "render",
@@ -678,7 +679,6 @@ def save_png(path, image) -> None:
     cchsal.errors.InputError
         When the directory does not exist or is not writable, or ``path`` is a directory.
     """
-    from cchsal.io import atomic_open
 
     array = np.asarray(image)
     if array.dtype != np.uint8:
@@ -794,7 +794,6 @@ def write_html(
     page = _HTML_TEMPLATE.replace("__TITLE__", html.escape(str(title))).replace(
         "__DATA__", json.dumps(data).replace("</", "<\\/")
     )
-    from cchsal.io import atomic_open
 
     with atomic_open(os.fspath(path)) as handle:
         handle.write(page.encode("utf-8"))

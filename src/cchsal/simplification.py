@@ -32,10 +32,10 @@ import numpy as np
 from numba import njit
 
 from cchsal._validate import as_faces, as_points, local_frame, normal_turn, positive, positive_int
-from cchsal.defaults import MAX_NORMAL_TURN_LIBRARY, QEM_ALPHA_PERCENTILE, QEM_HOLD, QEM_LAMBDA, QEM_PLACEMENT_LIBRARY
-from cchsal.defaults import QEM_WEIGHT_MODE
-from cchsal.defaults import RANK_FULL_REDUCTION
-from cchsal.defaults import RANK_WEIGHT_CAP, RANK_WEIGHT_START
+from cchsal.defaults import (
+    MAX_NORMAL_TURN_LIBRARY, QEM_ALPHA_PERCENTILE, QEM_HOLD, QEM_LAMBDA, QEM_PLACEMENT_LIBRARY, QEM_WEIGHT_MODE,
+    RANK_FULL_REDUCTION, RANK_WEIGHT_CAP, RANK_WEIGHT_START,
+)
 
 __all__ = ["PLACEMENTS", "WEIGHT_MODES", "rank_reduction", "saliency_weights", "simplify"]
 

@@ -17,6 +17,7 @@ import numpy as np
 
 from ._optional import require
 from ._validate import as_faces, as_points, as_rng, positive, positive_int
+from cchsal._validate import bbox_diagonal
 
 __all__ = [
     "sphere_mesh",
@@ -301,7 +302,6 @@ def add_noise(points, sigma_fraction: float, rng=None) -> np.ndarray:
     (n, 3) float
         A new array; ``points`` is not modified.
     """
-    from ._validate import bbox_diagonal
 
     points = as_points(points)
     if sigma_fraction == 0:

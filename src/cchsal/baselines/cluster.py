@@ -51,6 +51,7 @@ from __future__ import annotations
 import numpy as np
 
 from cchsal._validate import as_faces, as_points, as_rng, bbox_diagonal, local_frame, positive_int
+from cchsal.baselines._geometry import chunks, pca_normals, point_areas, vertex_normals
 
 __all__ = ["DEFAULT_NEIGHBORS", "default_clusters", "cluster_saliency", "fpfh"]
 
@@ -162,7 +163,6 @@ def fpfh(points, normals, *, neighbors: int = DEFAULT_NEIGHBORS, tree=None) -> n
     """
     from scipy.spatial import cKDTree
 
-    from cchsal.baselines._geometry import chunks
 
     points = as_points(points, min_count=2)
     normals = as_points(normals, "normals")
@@ -281,7 +281,6 @@ def cluster_saliency(
     """
     from scipy.spatial import cKDTree
 
-    from cchsal.baselines._geometry import pca_normals, point_areas, vertex_normals
 
     points, _ = local_frame(as_points(points, min_count=4))  # the k-means sums, exact for exact shifts
     n = len(points)

@@ -46,7 +46,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from cchsal._validate import as_faces, as_points, positive_int
+from cchsal._validate import as_faces, as_points, as_rng, bbox_diagonal, positive_int
+from cchsal.baselines._geometry import referenced
+from cchsal.defaults import LEE_EPS_FRACTION, LEE_SCALES
+from cchsal.simplification import simplify
 
 __all__ = [
     "DEFAULT_EIGENVALUES",
@@ -270,9 +273,6 @@ def spectral_saliency(
     """
     from scipy.spatial import cKDTree
 
-    from cchsal._validate import as_rng, bbox_diagonal
-    from cchsal.baselines._geometry import referenced
-    from cchsal.defaults import LEE_EPS_FRACTION, LEE_SCALES
 
     points = as_points(points)
     if faces is None:
@@ -290,8 +290,6 @@ def spectral_saliency(
     index = np.cumsum(used) - 1
     mesh_points, mesh_faces = points[used], index[faces]
     if len(mesh_points) > target_vertices:
-        from cchsal.simplification import simplify
-
         target_faces = max(4, int(round(len(mesh_faces) * target_vertices / len(mesh_points))))
         mesh_points, mesh_faces = simplify(mesh_points, mesh_faces, target_faces=target_faces)
     field = _spectral_field(mesh_points, mesh_faces, eigenvalues, filter_size, rng)

@@ -34,6 +34,8 @@ import numpy as np
 
 from cchsal._deprecation import module_getattr, warn
 from cchsal._validate import as_faces, as_points, one_of, positive, positive_int
+from cchsal.baselines._geometry import chunks
+from cchsal.curvature import auto_neighbors
 
 __all__ = ["SCALE_FACTORS", "default_scales", "surface_variation_by_scale", "surface_variation_saliency"]
 
@@ -51,7 +53,6 @@ def default_scales(n_points: int) -> tuple:
     >>> default_scales(35947)
     (71, 142, 213, 284)
     """
-    from cchsal.curvature import auto_neighbors
 
     n_points = positive_int(n_points, "n_points", minimum=3)
     base = auto_neighbors(n_points)
@@ -104,7 +105,6 @@ def surface_variation_by_scale(points, scales, *, workers: int = -1) -> np.ndarr
     """
     from scipy.spatial import cKDTree
 
-    from cchsal.baselines._geometry import chunks
 
     points = as_points(points, min_count=3)
     scales = _as_scales(scales, len(points))

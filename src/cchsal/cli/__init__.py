@@ -35,11 +35,11 @@ import os
 import sys
 import warnings
 
-from cchsal._signals import exit_code as signal_exit_code
-from cchsal._signals import terminate_like_interrupt
+from cchsal._signals import exit_code as signal_exit_code, terminate_like_interrupt
 from cchsal.cli import compile, evaluate, experiment, keypoints, render, saliency, simplify
 from cchsal.cli.common import EXIT_INPUT, EXIT_INTERNAL, EXIT_OK, UI, Blame, Parser, warnings_as_lines
 from cchsal.errors import InputError, LeftoverWarning
+from cchsal import __version__
 
 __all__ = ["COMMANDS", "EXIT_INPUT", "EXIT_INTERNAL", "EXIT_OK", "UI", "build_parser", "main"]
 
@@ -53,7 +53,6 @@ COMMANDS = [
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``cchsal`` parser with every command of :data:`COMMANDS`."""
-    from cchsal import __version__
 
     parser = Parser(
         prog="cchsal",

@@ -20,6 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from cchsal.errors import InputError
+from cchsal import cch, curvature, lee, regional, smooth
+from cchsal.defaults import DEFAULT_METHOD, DEFAULT_QUANTIZATION, RADIUS_FRACTION, SPREAD_FRACTION
+from cchsal.io import MESH_SUFFIXES, WRITE_SUFFIXES, mesh_problems, read, write, write_scalar
+from cchsal.methods import METHODS, check_method_options, curvature_choices, get
+from cchsal.pipeline import saliency_details
+import cchsal._jit as jit
 
 EXIT_OK, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2
 
@@ -283,7 +289,6 @@ def auto_or_int(auto):
 
 def read_surface(path: str, ui: UI, *, kind: str = "auto"):
     """:func:`cchsal.io.read` with a spinner and a warning for the mesh defects it keeps."""
-    from cchsal.io import mesh_problems, read
 
     with ui.step(f"reading {path}"):
         surface = read(path, kind=kind)
@@ -308,7 +313,6 @@ def read_mesh(path: str, ui: UI):
 def check_output(out: str, inputs, suffixes=None, expected: str | None = None) -> None:
     """Refuse an output that would overwrite an input, sits in a missing folder, or has a
     suffix the command does not write (``suffixes``; default :data:`cchsal.io.WRITE_SUFFIXES`)."""
-    from cchsal.io import MESH_SUFFIXES, WRITE_SUFFIXES
 
     if not str(out).strip():
         raise InputError("-o: the output file name is empty")
@@ -357,7 +361,6 @@ def check_existing_file(option: str, path: str, expected: str = "") -> None:
 
 def write_result(out: str, surface, values, ui: UI, name: str = "saliency") -> None:
     """Per-point values alone (``.npy``/``.csv``) or on the surface (every other suffix)."""
-    from cchsal.io import write, write_scalar
 
     with ui.step(f"writing {out}"):
         if Path(out).suffix.lower() in (".npy", ".csv"):
@@ -370,8 +373,6 @@ def write_result(out: str, surface, values, ui: UI, name: str = "saliency") -> N
 
 
 def method_help() -> str:
-    from cchsal.defaults import DEFAULT_METHOD
-    from cchsal.methods import METHODS
 
     listed = "; ".join(f"{row.name}: {row.summary}" for row in METHODS.values())
     return f"saliency method (default: {DEFAULT_METHOD}): {listed}"
@@ -379,8 +380,6 @@ def method_help() -> str:
 
 def add_saliency_options(p: argparse.ArgumentParser) -> None:
     """--method and the CCH options of the commands that compute a saliency."""
-    from cchsal.defaults import DEFAULT_METHOD, DEFAULT_QUANTIZATION, RADIUS_FRACTION, SPREAD_FRACTION
-    from cchsal.methods import METHODS, curvature_choices
 
     p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD, help=method_help())
     radius = p.add_mutually_exclusive_group()
@@ -420,8 +419,6 @@ OPTION_OF = {keyword: f"--{dest.replace('_', '-')}" for dest, keyword in METHOD_
 def method_options(args) -> dict:
     """The options of ``args`` that the chosen saliency method takes, their values checked
     (no geometry needed: the commands call this before they read the input)."""
-    from cchsal.defaults import DEFAULT_QUANTIZATION
-    from cchsal.methods import METHODS, check_method_options, get
 
     takes = get(args.method).options
     if getattr(args, "spread", None) is not None and "spread" not in takes:
@@ -446,9 +443,6 @@ MESH_CURVATURES = ("angle_defect", "cotangent")
 
 def compute(surface, args, ui: UI):
     """:func:`cchsal.saliency_details` of ``surface`` with the options of ``args``."""
-    import cchsal._jit as jit
-    from cchsal import cch, curvature, lee, regional, smooth
-    from cchsal.pipeline import saliency_details
 
     # the numba-heavy methods; the others compile little or nothing and say nothing
     stages = {"cch": (cch, regional, smooth), "cch-paper": (cch,), "lee": (lee,)}.get(args.method)

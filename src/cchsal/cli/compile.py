@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 
 from cchsal.cli.common import EXIT_OK, command
+from cchsal.precompile import compile_kernels
 
 
 def add_compile(sub) -> None:
@@ -31,7 +32,6 @@ def add_compile(sub) -> None:
 
 def run_compile(args, ui) -> int:
     # imported here: it loads every part of the package, which no other command's start needs
-    from cchsal.precompile import compile_kernels
 
     started = time.perf_counter()
     steps = compile_kernels(everything=args.everything, progress=lambda name: ui.say(f"compiling  {name}"))

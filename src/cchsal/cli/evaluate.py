@@ -9,6 +9,7 @@ from pathlib import Path
 
 from cchsal.cli.common import EXIT_OK, about, check_existing_file, command, percent_or_fraction, read_surface
 from cchsal.errors import InputError
+from cchsal.evaluate import DEFAULT_TOP, evaluate, load_mask, load_values, top_fraction
 
 
 #: What `evaluate` reads as values alone (every other suffix is a surface with its values).
@@ -16,7 +17,6 @@ VALUE_SUFFIXES = (".npy", ".csv", ".txt")
 
 
 def add_evaluate(sub) -> None:
-    from cchsal.evaluate import DEFAULT_TOP
 
     p = command(
         sub, "evaluate", run=run_evaluate,
@@ -52,7 +52,6 @@ def add_evaluate(sub) -> None:
 
 
 def run_evaluate(args, ui) -> int:
-    from cchsal.evaluate import evaluate, load_mask, load_values, top_fraction
 
     with about("--top", {"top": "--top"}):  # the options, before any file is read
         top_fraction(args.top)

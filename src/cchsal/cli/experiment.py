@@ -12,6 +12,7 @@ from cchsal.cli.common import EXIT_INTERNAL, EXIT_OK, Parser, about, command, pe
 from cchsal.errors import InputError
 from cchsal.defaults import SEED_CLI
 from cchsal.experiments import methods, registration, reproduce, simplification  # called through the module
+from cchsal._validate import as_rng
 
 
 @contextlib.contextmanager
@@ -35,7 +36,6 @@ def _output_folder(path):
 
 def _check_seed(args) -> None:
     """--seed before any model is loaded (numpy would refuse a negative one mid-run)."""
-    from cchsal._validate import as_rng
 
     with about("--seed", {"rng": "--seed"}):
         as_rng(args.seed)
@@ -85,7 +85,6 @@ def add_experiment_registration(experiments) -> None:
 
 
 def run_experiment_registration(args, ui) -> int:
-    from cchsal.experiments.registration import run_registration_experiment
 
     _check_seed(args)
     with about(None, ("fractions", "trials")), _output_folder(args.out):
@@ -119,7 +118,6 @@ def add_experiment_simplification(experiments) -> None:
 
 
 def run_experiment_simplification(args, ui) -> int:
-    from cchsal.experiments.simplification import run_simplification_experiment
 
     _check_seed(args)
     with about(None, ("targets",)), _output_folder(args.out):
@@ -149,7 +147,6 @@ def add_experiment_methods(experiments) -> None:
 
 
 def run_experiment_methods(args, ui) -> int:
-    from cchsal.experiments.methods import run_methods_experiment
 
     with _output_folder(args.out):
         result = methods.run_methods_experiment(args.out, quick=args.quick, progress=stderr_progress(args))
@@ -181,7 +178,6 @@ def add_experiment(sub) -> None:
 
 
 def add_reproduce(sub) -> None:
-    from cchsal.experiments.reproduce import STEPS
 
     p = command(
         sub, "reproduce", run=run_reproduce,
@@ -205,8 +201,6 @@ def add_reproduce(sub) -> None:
 
 
 def run_reproduce(args, ui) -> int:
-    from cchsal.experiments.reproduce import reproduce
-
     with _output_folder(args.out):
         results = reproduce.reproduce(args.out, quick=args.quick, only=args.only, progress=stderr_progress(args))
     failed = [r for r in results if r.status != "ok"]

@@ -9,12 +9,15 @@ from pathlib import Path
 import numpy as np
 
 from cchsal.cli.common import EXIT_OK, about, check_output, command, method_help, percent_or_fraction, read_surface
+from cchsal._validate import positive
+from cchsal.defaults import DEFAULT_METHOD, REGISTRATION_INIT_CLI
+from cchsal.io import atomic_open, write_ply
+from cchsal.keypoint_detection import NMS_RADIUS_SPACINGS, check_keypoint_options, keypoints
+from cchsal.methods import METHODS, check_method_options
+from cchsal.registration import register
 
 
 def add_keypoints(sub) -> None:
-    from cchsal.defaults import DEFAULT_METHOD
-    from cchsal.keypoint_detection import NMS_RADIUS_SPACINGS
-    from cchsal.methods import METHODS
 
     p = command(
         sub, "keypoints", run=run_keypoints,
@@ -49,9 +52,6 @@ def add_keypoints(sub) -> None:
 
 
 def run_keypoints(args, ui) -> int:
-    from cchsal.io import atomic_open, write_ply
-    from cchsal.keypoint_detection import check_keypoint_options, keypoints
-    from cchsal.methods import check_method_options
 
     check_output(args.output, [args.input], (".npy", ".ply"), "keypoints are written as .npy (indices) or .ply (points)")
     options = ("count", "fraction", "radius", "threshold", "smoothing")
@@ -102,7 +102,6 @@ def add_register(sub) -> None:
     p.add_argument("source", help="the cloud or mesh to move")
     p.add_argument("target", help="the fixed cloud or mesh")
     p.add_argument("-o", "--output", default=None, help="T.txt: the 4x4 transform as text (default: print it)")
-    from cchsal.defaults import REGISTRATION_INIT_CLI
 
     p.add_argument("--init", choices=("keypoints", "identity"), default=REGISTRATION_INIT_CLI,
                    help=f"initial guess (default: {REGISTRATION_INIT_CLI}; the library's register() starts at identity)")
@@ -114,9 +113,6 @@ def add_register(sub) -> None:
 
 
 def run_register(args, ui) -> int:
-    from cchsal._validate import positive
-    from cchsal.io import atomic_open
-    from cchsal.registration import register
 
     if args.output is not None:
         check_output(args.output, [args.source, args.target], (".txt", ".csv"),

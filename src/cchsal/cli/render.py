@@ -3,18 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
 
 from cchsal.cli.common import EXIT_OK, about, check_existing_file, check_output, command, read_surface
-from cchsal.cli.common import EXIT_OK, about, check_output, command, read_surface
 from cchsal.curvature import gaussian_curvature
 from cchsal.pipeline import saliency
-from cchsal.errors import InputError
 from cchsal.defaults import DEFAULT_METHOD, RENDER_CLIM_CLI, RENDER_SCALAR_CLI
 from cchsal.io import read_values
-from cchsal.methods import METHODS
-from cchsal.rendering import render, save_png, write_html
+from cchsal.methods import METHODS, check_method_options
+from cchsal.rendering import colormap, image_size, render, save_png, write_html
 
 
 def _size_arg(text: str):
@@ -26,8 +23,6 @@ def _size_arg(text: str):
 
 
 def add_render(sub) -> None:
-    from cchsal.defaults import DEFAULT_METHOD, RENDER_SCALAR_CLI
-    from cchsal.methods import METHODS
 
     p = command(
         sub, "render", run=run_render,
@@ -65,18 +60,13 @@ def add_render(sub) -> None:
 def _scalar(args, surface, ui):
     """The values that color the surface, and the color bar's title."""
     if args.scalar == "saliency":
-        from cchsal.pipeline import saliency
-
         with ui.step(f"{args.method.upper()} saliency"), about(args.input):
             return saliency(surface, method=args.method), "saliency"
     if args.scalar == "curvature":
-        from cchsal.curvature import gaussian_curvature
-
         with ui.step("Gaussian curvature"), about(args.input):
             return gaussian_curvature(surface.points, surface.faces), "Gaussian curvature"
     if args.scalar == "none":
         return None, ""
-    from cchsal.io import read_values
 
     with about("--scalar"):
         return read_values(args.scalar, surface.n_points), Path(args.scalar).stem
@@ -86,8 +76,6 @@ def _check_options(args) -> None:
     """What the drawing needs, checked before the input is read and its saliency computed."""
     import numpy as np
 
-    from cchsal.methods import check_method_options
-    from cchsal.rendering import colormap, image_size
 
     with about("--size", {"size": "--size"}):
         image_size(args.size)
@@ -100,7 +88,6 @@ def _check_options(args) -> None:
 
 
 def run_render(args, ui) -> int:
-    from cchsal.rendering import render, save_png, write_html
 
     out = Path(args.output)
     check_output(args.output, [args.input], (".png", ".html"), "render writes .png (or .html for the viewer)")

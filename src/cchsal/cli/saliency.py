@@ -8,12 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-from cchsal.cli.common import EXIT_OK, OPTION_OF, about, add_saliency_options, auto_or_int, check_folder_option
-from cchsal.cli.common import check_output, command
-from cchsal.cli.common import compute, method_options, percent_or_fraction, read_surface, summary, write_result
-from cchsal._validate import bbox_diagonal
+from cchsal.cli.common import (
+    EXIT_OK, OPTION_OF, about, add_saliency_options, auto_or_int, check_folder_option, check_output, command, compute,
+    method_options, percent_or_fraction, read_surface, summary, write_result,
+)
+from cchsal._validate import as_rng, bbox_diagonal
 from cchsal.errors import InputError
-from cchsal.io import mesh_problems
+from cchsal.io import mesh_problems, write
 from cchsal.neighbors import neighbor_counts
 from cchsal.settings import resolve_cch_settings
 from cchsal.defaults import DEFAULT_METHOD, DEFAULT_QUANTIZATION, RADIUS_FRACTION, SEED_CLI, SPREAD_FRACTION
@@ -21,6 +22,9 @@ from cchsal.diagnostics import result_warnings
 from cchsal.sampling import sample_by_saliency, sample_count
 from cchsal.tiling import TILED_METHODS, saliency_file
 import cchsal.data
+from cchsal.methods import check_method_options
+from cchsal.tiling.executors import check_local_workers, check_scheduler
+from cchsal.tiling.files import OUTPUT_SUFFIXES
 
 # --------------------------------------------------------------------------- saliency
 
@@ -68,8 +72,6 @@ def add_saliency(sub) -> None:
 
 def _check_tiled(args, out: str) -> None:
     """The tiled engine's options, before anything is read."""
-    from cchsal.tiling import TILED_METHODS
-    from cchsal.tiling.files import OUTPUT_SUFFIXES
 
     check_output(out, [args.input], OUTPUT_SUFFIXES, f"tiled saliency writes {', '.join(OUTPUT_SUFFIXES[:-1])} or "
                  f"{OUTPUT_SUFFIXES[-1]}")  # fmt: skip
@@ -82,15 +84,11 @@ def _check_tiled(args, out: str) -> None:
     if args.curvature not in ("auto", "quadric"):
         raise InputError("the tiled engine fits curvature by quadrics on the point cloud: use --curvature auto")
     if args.workers is not None:
-        from cchsal.tiling.executors import check_local_workers
-
         with about("--workers", {"n_workers": "--workers"}):
             check_local_workers(args.workers)
     if args.work_dir is not None:
         check_folder_option("--work-dir", args.work_dir)
     if args.scheduler not in (None, "threads", "processes", "sync"):
-        from cchsal.tiling.executors import check_scheduler
-
         try:  # an address: its form, and that a Dask scheduler answers there, before any reading
             check_scheduler(args.scheduler)
         except InputError as exc:
@@ -98,8 +96,6 @@ def _check_tiled(args, out: str) -> None:
 
 
 def _run_tiled(args, ui, out: str) -> int:
-    from cchsal.defaults import SPREAD_FRACTION
-    from cchsal.tiling import saliency_file
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
     if args.workers is not None and args.workers > cores:
@@ -142,7 +138,6 @@ def run_saliency(args, ui) -> int:
 
 
 def add_info(sub) -> None:
-    from cchsal.defaults import RADIUS_FRACTION
 
     p = command(
         sub, "info", run=run_info,
@@ -158,7 +153,6 @@ def add_info(sub) -> None:
 
 
 def run_info(args, ui) -> int:
-    from cchsal.methods import check_method_options
 
     with about(None, OPTION_OF):  # before the input is read
         check_method_options("cch", radius=args.radius, radius_fraction=args.radius_frac)
@@ -197,7 +191,6 @@ def run_info(args, ui) -> int:
 
 def sample_model_path() -> Path:
     """The Stanford bunny shipped inside the package (:mod:`cchsal.data`)."""
-    import cchsal.data
 
     return cchsal.data.path("stanford-bunny.obj")
 
@@ -214,7 +207,6 @@ def add_demo(sub) -> None:
 
 
 def run_demo(args, ui) -> int:
-    from cchsal.defaults import DEFAULT_METHOD, DEFAULT_QUANTIZATION
 
     model = str(sample_model_path())
     args.input, args.method, args.curvature, args.quantization = model, DEFAULT_METHOD, "auto", DEFAULT_QUANTIZATION
@@ -263,9 +255,6 @@ def add_sample(sub) -> None:
 
 
 def run_sample(args, ui) -> int:
-    from cchsal._validate import as_rng
-    from cchsal.io import write
-    from cchsal.sampling import sample_by_saliency, sample_count
 
     check_output(args.output, [args.input])
     method_options(args)

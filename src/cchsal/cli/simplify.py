@@ -8,17 +8,18 @@ from pathlib import Path
 
 import numpy as np
 
-from cchsal.cli.common import EXIT_OK, about, check_output, command, compute, keywords_in_cli_words, method_options
-from cchsal.cli.common import read_mesh
+from cchsal.cli.common import (
+    EXIT_OK, about, check_output, command, compute, keywords_in_cli_words, method_options, read_mesh,
+)
 from cchsal.errors import InputError
-from cchsal._validate import normal_turn
+from cchsal._validate import as_rng, normal_turn, positive_int
 from cchsal.defaults import (
     MAX_NORMAL_TURN_CLI, MAX_NORMAL_TURN_EQ7, QEM_ALPHA_PERCENTILE, QEM_LAMBDA, QEM_PLACEMENT, QEM_PLACEMENT_EQ7,
     QEM_WEIGHT_MODE as DEFAULT_WEIGHT_MODE, RANK_FULL_REDUCTION, RANK_WEIGHT_CAP, RANK_WEIGHT_START,
     SEED_CLI, SIMPLIFY_CCH_CURVATURE, SIMPLIFY_CCH_QUANTIZATION, SIMPLIFY_WEIGHTS_CLI,
 )
 from cchsal.distance import metro
-from cchsal.io import read_values, write
+from cchsal.io import MESH_SUFFIXES, read_values, write
 from cchsal.methods import METHODS, curvature_choices
 from cchsal.simplification import PLACEMENTS, WEIGHT_MODES, rank_reduction, saliency_weights, simplify
 
@@ -31,14 +32,6 @@ _SIMPLIFY_OPTIONS = {
 
 
 def add_simplify(sub) -> None:
-    from cchsal.defaults import QEM_ALPHA_PERCENTILE, QEM_LAMBDA, SIMPLIFY_WEIGHTS_CLI
-    from cchsal.defaults import QEM_PLACEMENT, QEM_PLACEMENT_EQ7, RANK_WEIGHT_CAP, RANK_WEIGHT_START
-    from cchsal.defaults import QEM_WEIGHT_MODE_CLI as DEFAULT_WEIGHT_MODE
-    from cchsal.defaults import MAX_NORMAL_TURN_CLI, MAX_NORMAL_TURN_EQ7, SIMPLIFY_CCH_CURVATURE
-    from cchsal.defaults import SIMPLIFY_CCH_QUANTIZATION
-    from cchsal.methods import METHODS, curvature_choices
-    from cchsal.simplification import PLACEMENTS, WEIGHT_MODES
-
     p = command(
         sub, "simplify", run=run_simplify,
         help="simplify a mesh by saliency-weighted quadric edge collapse (CCH-QEM)",
@@ -116,7 +109,6 @@ def add_simplify(sub) -> None:
 
 def _weights_kind(args) -> str:
     """``--weights`` as a method name, ``"none"`` or ``"file"``; the options that go with it checked."""
-    from cchsal.methods import METHODS
 
     kind = args.weights.lower() if args.weights.lower() in (*METHODS, "none") else "file"
     if args.curvature is not None and (kind not in METHODS or METHODS[kind].curvature is None):
@@ -135,7 +127,6 @@ def _weights_kind(args) -> str:
 
 def _saliency_options(kind, args) -> None:
     """``args`` as the saliency options of ``--weights METHOD``, checked (before any reading)."""
-    from cchsal.defaults import SIMPLIFY_CCH_CURVATURE, SIMPLIFY_CCH_QUANTIZATION
 
     args.method, args.radius, args.radius_frac, args.bins, args.spread = kind, None, None, None, None
     args.curvature = args.curvature or (SIMPLIFY_CCH_CURVATURE if kind == "cch" else "auto")
@@ -145,7 +136,6 @@ def _saliency_options(kind, args) -> None:
 
 def _saliency_values(kind, surface, args, ui):
     """The saliency that weights the quadrics, and how it was found (for the summary)."""
-    from cchsal.io import read_values
 
     if kind == "file":
         with about("--weights"):
@@ -158,22 +148,14 @@ def _saliency_values(kind, surface, args, ui):
 def run_simplify(args, ui) -> int:
     import warnings
 
-    from cchsal._validate import normal_turn, positive_int
-    from cchsal.io import write
-    from cchsal.simplification import rank_reduction, saliency_weights, simplify
 
-    from cchsal.io import MESH_SUFFIXES
 
     check_output(args.output, [args.input], MESH_SUFFIXES,
                  f"the simplified mesh is written as {', '.join(MESH_SUFFIXES[:-1])} or {MESH_SUFFIXES[-1]}")  # fmt: skip
     kind = _weights_kind(args)
     if args.placement is None:  # the rank weights' placement; eq. 7 keeps the paper's
-        from cchsal.defaults import QEM_PLACEMENT, QEM_PLACEMENT_EQ7
-
         args.placement = QEM_PLACEMENT if args.weight_mode == "rank" else QEM_PLACEMENT_EQ7
     if args.max_normal_turn is None:  # the measured bound; --weight-mode paper keeps the paper's flip test
-        from cchsal.defaults import MAX_NORMAL_TURN_CLI, MAX_NORMAL_TURN_EQ7
-
         args.max_normal_turn = MAX_NORMAL_TURN_EQ7 if args.weight_mode == "paper" else MAX_NORMAL_TURN_CLI
     with about("--weight-mode", _SIMPLIFY_OPTIONS):  # the weight options, before any work
         positive_int(args.faces, "target_faces")
@@ -226,8 +208,6 @@ def _weight_options(args, reduction=None) -> dict:
 
 
 def _weights_text(args, reduction) -> str:
-    from cchsal.defaults import QEM_ALPHA_PERCENTILE, QEM_LAMBDA, RANK_FULL_REDUCTION, RANK_WEIGHT_CAP
-    from cchsal.defaults import RANK_WEIGHT_START
 
     if args.weight_mode == "rank":
         cap = RANK_WEIGHT_CAP if args.cap is None else args.cap
@@ -267,8 +247,6 @@ def add_metro(sub) -> None:
 
 
 def run_metro(args, ui) -> int:
-    from cchsal._validate import as_rng, positive_int
-    from cchsal.distance import metro
 
     with about("--samples"):  # before the meshes are read
         if args.samples is not None:

@@ -39,10 +39,16 @@ import numpy as np
 import cchsal.data
 import cchsal._optional as extras
 from cchsal._validate import bbox_diagonal
-from cchsal.defaults import DEFAULT_QUANTIZATION, RADIUS_FRACTION
 from cchsal.defaults import DEFAULT_QUANTIZATION, QEM_WEIGHT_MODE, RADIUS_FRACTION
 from cchsal.errors import InputError
 from cchsal.rendering import color_limits, render, save_png
+from cchsal.cch import bins_for, cch_histogram
+from cchsal.curvature import gaussian_curvature
+from cchsal.io import read
+from cchsal.pipeline import saliency_details
+from cchsal.sampling import sample_by_saliency
+from cchsal.simplification import saliency_weights, simplify
+from cchsal.synthetic import neck_sphere
 
 __all__ = [
     "figure_1",
@@ -109,7 +115,6 @@ def _model_path(name: str, data_dir) -> Path:
 
 
 def _read(name: str, data_dir):
-    from cchsal.io import read
 
     return read(_model_path(name, data_dir))
 
@@ -205,7 +210,6 @@ def _show(name, points, faces, scalar, quick, **options):
 
 
 def _cch(points, faces, *, curvature=None, radius_fraction=None, bins=None):
-    from cchsal.pipeline import saliency_details
 
     return saliency_details(
         points, faces, method="cch-paper", curvature="auto" if curvature is None else curvature,
@@ -250,8 +254,6 @@ def figure_1(out_dir, *, quick: bool = False, subdivisions: int | None = None) -
     dict
         ``figure, title, paths, size, parameters, timings, notes`` (module notes).
     """
-    from cchsal.pipeline import saliency_details
-    from cchsal.synthetic import neck_sphere
 
     out = _out(out_dir)
     clock = _Clock()
@@ -301,8 +303,6 @@ def figure_2(out_dir, *, quick: bool = False, model: str = "bunny", data_dir=Non
     data_dir : str or os.PathLike, optional
         Folder of the model files; default :mod:`cchsal.data`.
     """
-    from cchsal.cch import bins_for, cch_histogram
-    from cchsal.curvature import gaussian_curvature
 
     out = _out(out_dir)
     clock = _Clock()
@@ -376,8 +376,6 @@ def figure_3(
     bins, row : int
         Histogram size k and the row shown in panel (a).
     """
-    from cchsal.cch import cch_histogram
-    from cchsal.curvature import gaussian_curvature
 
     if not 0 <= row < bins:
         raise ValueError(f"row must be in [0, bins); got row={row}, bins={bins}")
@@ -509,7 +507,6 @@ def figure_6(
     """
     if extra_bins is None:
         extra_bins = FIG6_EXTRA_BINS_QUICK if quick else FIG6_EXTRA_BINS
-    from cchsal.cch import bins_for
 
     def variants(n):
         counts = (bins_for(n),) + tuple(int(k) for k in extra_bins)
@@ -536,7 +533,6 @@ def figure_5(out_dir, *, quick: bool = False) -> dict:
     quick : bool
         A smaller image.
     """
-    from cchsal.cch import bins_for
 
     out = _out(out_dir)
     clock = _Clock()
@@ -632,9 +628,6 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
         Keys of :data:`MODELS`, one row each.
     data_dir : str or os.PathLike, optional
     """
-    from cchsal.sampling import sample_by_saliency
-    from cchsal.defaults import QEM_WEIGHT_MODE_CLI
-    from cchsal.simplification import saliency_weights, simplify
 
     out = _out(out_dir)
     clock = _Clock()

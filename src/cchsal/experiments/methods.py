@@ -37,6 +37,14 @@ from pathlib import Path
 import numpy as np
 
 from cchsal.experiments import ExperimentResult
+from cchsal.experiments.figures import MODELS as VIEWS
+from cchsal.io import atomic_open, read
+from cchsal.methods import get
+from cchsal.pipeline import saliency_details
+from cchsal.rendering import render, save_png
+from cchsal.synthetic import add_noise, bumpy_sphere, bumpy_sphere_cloud, sample_surface
+from cchsal.transfer import nearest_transfer
+import cchsal.data
 
 __all__ = ["NOISE_LEVELS", "ROWS", "MethodsExperiment", "Row", "run_methods_experiment"]
 
@@ -76,13 +84,11 @@ SIZES = {
 
 
 def _needs_faces(row: Row) -> bool:
-    from cchsal.methods import get
 
     return get(row.method).needs_faces
 
 
 def _saliency(row: Row, points, faces):
-    from cchsal.pipeline import saliency_details
 
     return saliency_details(points, faces, method=row.method, **row.options).saliency
 
@@ -93,7 +99,6 @@ def _top_share(values, mask) -> float:
 
 
 def _bump_shapes(sizes, noise, seed=0):
-    from cchsal.synthetic import add_noise, bumpy_sphere, bumpy_sphere_cloud
 
     points, faces, mask = bumpy_sphere(subdivisions=sizes["subdivisions"], rng=seed)
     cloud, cloud_mask = bumpy_sphere_cloud(sizes["cloud"], rng=seed)
@@ -118,11 +123,7 @@ def _precision(rows, sizes, note):
 
 
 def _stability(rows, models, sizes, note):
-    from cchsal.io import read
-    from cchsal.synthetic import add_noise, sample_surface
-    from cchsal.transfer import nearest_transfer
 
-    import cchsal.data
 
     table = {}
     for model in models:
@@ -177,11 +178,7 @@ def _cost(rows, models, note):
 
 
 def _renders(rows, models, sizes, out: Path, note):
-    from cchsal.experiments.figures import MODELS as VIEWS
-    from cchsal.io import read
-    from cchsal.rendering import render, save_png
 
-    import cchsal.data
 
     panel = sizes["panel"]
     shapes = []
@@ -231,7 +228,6 @@ def _fmt(value, digits=2) -> str:
 
 
 def _markdown(rows, models, precision, chance, stability, cost, image, command, quick, seconds) -> str:
-    from cchsal.methods import get
 
     lines = ["# Saliency methods compared", ""]
     commit = _commit()
@@ -366,8 +362,6 @@ def run_methods_experiment(out_dir="methods", *, quick: bool = False, rows=None,
     ValueError
         A row naming an unknown method.
     """
-    from cchsal.io import atomic_open
-    from cchsal.methods import get
 
     rows = list(ROWS if rows is None else rows)
     for row in rows:

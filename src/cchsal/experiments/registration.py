@@ -47,6 +47,8 @@ from cchsal.errors import InputError
 from cchsal.experiments import ExperimentResult
 from cchsal.registration import ICPTarget, registration_trial
 from cchsal.sampling import sample_by_saliency, sample_uniform, sample_voxel
+from cchsal.io import read
+from cchsal.pipeline import saliency as pipeline_saliency
 
 #: The shipped models (:mod:`cchsal.data`, whose README gives their provenance).
 MODEL_FILES = cchsal.data.MODELS
@@ -133,11 +135,6 @@ def random_axes(count: int, seed: int = 0) -> np.ndarray:
 
 def _saliency_samplers(points, faces, note: Callable[[str], None], timings: dict, model: str):
     """name -> saliency for every saliency-based sampler that can run here."""
-    try:
-        from cchsal.pipeline import saliency as pipeline_saliency
-    except ImportError as exc:
-        note(f"{model}: CCH and Lee skipped, cchsal.pipeline is not importable ({exc})")
-        return {}
     samplers = {}
 
     def attempt(name, **options):
@@ -505,7 +502,6 @@ def run_registration_experiment(
     if trials is not None:
         trials = positive_int(trials, "trials")
 
-    from cchsal.io import read
 
     result = RegistrationExperiment()
     note = result.notes.append

@@ -18,6 +18,12 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
+from cchsal.experiments import simplification
+from cchsal.experiments.figures import FIGURES
+from cchsal.experiments.methods import run_methods_experiment
+from cchsal.experiments.registration import run_registration_experiment, tables_markdown
+from cchsal.experiments.table1 import run_table1
+from cchsal.io import atomic_open
 
 #: The paper's captions (Wei et al., IEEE Access), quoted.
 PAPER = {
@@ -66,7 +72,6 @@ class StepResult:
 
 def _figure_step(name: str) -> Callable:
     def run(out_dir: Path, quick: bool) -> dict:
-        from cchsal.experiments.figures import FIGURES
 
         result = FIGURES[name](out_dir, quick=quick)
         return {
@@ -80,7 +85,6 @@ def _figure_step(name: str) -> Callable:
 
 
 def _registration_step(out_dir: Path, quick: bool) -> dict:
-    from cchsal.experiments.registration import run_registration_experiment, tables_markdown
 
     result = run_registration_experiment(out_dir=out_dir / "registration", quick=quick)
     images = [p for p in result.files.values() if str(p).endswith(".png")]
@@ -93,7 +97,6 @@ def _registration_step(out_dir: Path, quick: bool) -> dict:
 
 
 def _simplification_step(out_dir: Path, quick: bool) -> dict:
-    from cchsal.experiments import simplification
 
     result = simplification.run_simplification_experiment(out_dir=out_dir / "simplification", quick=quick)
     return {
@@ -106,7 +109,6 @@ def _simplification_step(out_dir: Path, quick: bool) -> dict:
 
 
 def _methods_step(out_dir: Path, quick: bool) -> dict:
-    from cchsal.experiments.methods import run_methods_experiment
 
     result = run_methods_experiment(out_dir / "methods", quick=quick)
     body = result["markdown"].split("\n", 2)[2]  # without the page title
@@ -125,7 +127,6 @@ TABLE1_QUICK = ("bunny-10k", "bunny-30k", "bunny-60k")
 
 def _table1_step(out_dir: Path, quick: bool) -> dict:
     """Table 1 through :func:`cchsal.experiments.table1.run_table1` (each size timed in its own process)."""
-    from cchsal.experiments.table1 import run_table1
 
     out = out_dir / "table1" / "table1.md"
     if quick:
@@ -229,7 +230,6 @@ def _machine() -> str:
 
 
 def _write_reports(out_dir: Path, results, quick: bool, total: float) -> None:
-    from cchsal.io import atomic_open
 
     stamp = time.strftime("%Y-%m-%d %H:%M:%S")
     mode = "quick" if quick else "full"

@@ -72,13 +72,17 @@ import numpy as np
 import cchsal.data
 import cchsal._optional as extras
 from cchsal._validate import positive_int
-from cchsal.defaults import DEFAULT_QUANTIZATION, QEM_ALPHA_PERCENTILE, QEM_LAMBDA, QEM_PLACEMENT, QEM_PLACEMENT_EQ7
-from cchsal.defaults import QEM_WEIGHT_MODE_CLI
 from cchsal.defaults import (
     DEFAULT_QUANTIZATION, QEM_ALPHA_PERCENTILE, QEM_LAMBDA, QEM_PLACEMENT, QEM_PLACEMENT_EQ7, QEM_WEIGHT_MODE,
 )
 from cchsal.errors import InputError
 from cchsal.experiments import ExperimentResult
+from cchsal.distance import metro
+from cchsal.experiments.figures import MODELS, ModelView, compose_panels
+from cchsal.io import atomic_open, read, write
+from cchsal.pipeline import saliency
+from cchsal.rendering import render
+from cchsal.simplification import saliency_weights, simplify
 
 __all__ = [
     "SimplificationExperiment",
@@ -156,7 +160,6 @@ COLUMNS = (
 
 def _model(model, data_dir):
     """(name, path, ModelView) of a shipped model name or a mesh path."""
-    from cchsal.experiments.figures import MODELS, ModelView
 
     if model in MODELS:
         if data_dir is None:
@@ -178,7 +181,6 @@ def _binary_weights(saliency, lam=QEM_LAMBDA, alpha_percentile=QEM_ALPHA_PERCENT
 
 
 def _weights(saliency, scheme: str, reduction=None):
-    from cchsal.simplification import saliency_weights
 
     if scheme == "rank":
         return saliency_weights(saliency, mode="rank", reduction=reduction)
@@ -219,7 +221,6 @@ def _flat(points, faces):
 
 
 def _write_csv(path: Path, rows: list, columns) -> None:
-    from cchsal.io import atomic_open  # one atomic-write helper for the whole package
 
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(columns), extrasaction="ignore", lineterminator="\n")
@@ -249,9 +250,6 @@ class _Runner:
         self.meshes = {}  # (target, label) -> (points, faces)
 
     def run(self, target, method, scheme, saliency=None, variant=None, weights=None, curvature="", quantization=""):
-        from cchsal.io import write
-        from cchsal.distance import metro
-        from cchsal.simplification import simplify
 
         label = _label(method, scheme, variant)
         if weights is None and scheme is not None:
@@ -302,7 +300,6 @@ class _Runner:
 
 def _saliencies(points, faces, variants, note, timings, name):
     """("cch", None) -> default CCH, ("cch", variant) -> CCH of a combination, ("lee", None) -> Lee."""
-    from cchsal.pipeline import saliency
 
     found = {}
     clock = time.perf_counter()
@@ -570,8 +567,6 @@ def _plot_metro(rows, out_dir: Path) -> dict:
 
 def _render_panels(models, rows, runners, saliency_zero, out_dir: Path, quick: bool) -> dict:
     """Fig. 10 and the variant and zero-saliency renders."""
-    from cchsal.experiments.figures import compose_panels
-    from cchsal.rendering import render
 
     size = PANEL_QUICK if quick else PANEL
     files = {}
@@ -757,7 +752,6 @@ def run_simplification_experiment(
     if candidates is None:
         candidates = not quick
     igl = extras.require("igl", "The simplification experiment's detail error")
-    from cchsal.io import read
 
     notes: list = []
     note = notes.append
@@ -828,7 +822,6 @@ def run_simplification_experiment(
     note(f"wall time {seconds:.0f} s")
     markdown = tables_markdown(rows, notes)
     files["tables"] = out_dir / "simplification_tables.md"
-    from cchsal.io import atomic_open
 
     with atomic_open(os.fspath(files["tables"])) as handle:
         handle.write(markdown.encode())

@@ -47,7 +47,7 @@ import cchsal.data
 import cchsal._optional as extras
 from cchsal._threads import run_tasks, task_bounds
 from cchsal.walk import ball_ranges, point, range_buffers, squared_distance
-from cchsal.neighbors import build_grid, candidate_ranges
+from cchsal.neighbors import build_grid
 from cchsal._validate import bbox_diagonal, positive_int
 from cchsal.cch import cch_paper_saliency
 from cchsal.curvature import gaussian_curvature, mean_curvature
@@ -82,7 +82,6 @@ def _pymeshlab():
 def _bunny_referenced():
     pymeshlab = _pymeshlab()
 
-    from cchsal.io import read
 
     surface = read(cchsal.data.path("stanford-bunny.obj"))
     ms = pymeshlab.MeshSet()
@@ -118,7 +117,6 @@ def make_inputs(cache: Path, only=None) -> list[dict]:
     ImportError
         If pymeshlab is missing and an input has to be made with it.
     """
-    from cchsal.io import atomic_open, read
 
     unknown = [name for name in only or () if name not in INPUTS]
     if unknown:
@@ -159,9 +157,6 @@ def make_inputs(cache: Path, only=None) -> list[dict]:
 
 
 def _pipelines():
-    from cchsal.cch import cch_paper_saliency
-    from cchsal.curvature import gaussian_curvature, mean_curvature
-    from cchsal.lee import lee_saliency
 
     # wall and CPU seconds (all threads) of the curvature step and of the saliency step
     def cch(points, faces):
@@ -188,7 +183,6 @@ def _peak_rss_mb() -> float:
 
 
 def _first_calls() -> dict:
-    from cchsal.io import read
 
     cow = read(cchsal.data.path("cow.obj"))
     cch, lee = _pipelines()
@@ -228,9 +222,6 @@ def _count_within(start, stop, partial, radii2, radius, grid, max_ranges):
 
 def pair_counts(points) -> dict:
     """Ordered neighbor pairs (self pairs included) at every radius the two pipelines use."""
-    from cchsal._validate import bbox_diagonal
-    from cchsal.defaults import LEE_EPS_FRACTION, LEE_SCALES, RADIUS_FRACTION
-    from cchsal.neighbors import build_grid
 
     diag = bbox_diagonal(points)
     eps = LEE_EPS_FRACTION * diag
@@ -288,11 +279,6 @@ def measure(path: str, repeats: int) -> dict:
 
 def lee_strategies(path: str, repeats: int) -> dict:
     """Gaussian-difference time of three ways to serve Lee's five scales (docs/method.rst, section 'Lee mesh saliency')."""
-    from cchsal._validate import bbox_diagonal
-    from cchsal.curvature import mean_curvature
-    from cchsal.defaults import LEE_EPS_FRACTION, LEE_SCALES
-    from cchsal.lee import gaussian_difference
-    from cchsal.neighbors import build_grid
 
     data = np.load(path)
     points, faces = data["points"], data["faces"]
@@ -331,7 +317,6 @@ def cold_compile() -> dict:
 
 def _code_version() -> str:
     """The git commit of the source checkout cchsal runs from, or the installed version."""
-    import cchsal
 
     package = Path(cchsal.__file__).resolve().parent
 
@@ -497,7 +482,6 @@ def report(rows, extra, command, started, elapsed) -> str:
 
 def write_report(out: Path, block: str, raw: dict):
     """Put ``block`` between the markers of ``out`` (or make the page) and the raw numbers beside it."""
-    from cchsal.io import atomic_open
 
     if out.exists():
         text = out.read_text()
@@ -569,7 +553,6 @@ def run_table1(
     RuntimeError
         If a measurement subprocess fails (its error output is in the message).
     """
-    from cchsal._validate import positive_int
 
     repeats = positive_int(repeats, "repeats")
     out = Path(out)

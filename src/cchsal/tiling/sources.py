@@ -16,7 +16,7 @@ import numpy as np
 import cchsal._optional as extras
 from cchsal._validate import positive_int
 from cchsal.errors import InputError
-from cchsal.io import las_header
+from cchsal.io import las_header, read, read_points_mmap
 
 #: Points per streaming chunk of the driver (about 100 MB of temporaries at 1M).
 CHUNK_POINTS = 1_000_000
@@ -76,8 +76,6 @@ class PointSource:
             else:
                 # No streaming reader for this format (OBJ, ASCII PLY, text columns ...):
                 # it is read whole, which is what any reader of it would do.
-                from cchsal.io import read
-
                 self._array = read(self.path, kind="points").points
                 self.kind = "array"
                 self.n = int(self._array.shape[0])
@@ -103,7 +101,6 @@ class PointSource:
 
     def _map(self) -> bool:
         """Memory-map a float .npy or the vertex block of a binary PLY, if the file allows it."""
-        from cchsal.io import read_points_mmap
 
         try:
             self._array = read_points_mmap(self.path)
