@@ -44,6 +44,17 @@ def check_magnitude(points: np.ndarray, name: str = "points") -> None:
             )
 
 
+def as_mesh(points, faces=None):
+    """``(points, faces)`` checked: (n, 3) float64 points, and (f, 3) int64 faces or None (an
+    empty face list too: a point cloud)."""
+    points = as_points(points)
+    if faces is not None:
+        faces = as_faces(faces, len(points))
+        if len(faces) == 0:
+            faces = None
+    return points, faces
+
+
 def as_faces(faces, n_points: int, name: str = "faces") -> np.ndarray:
     """Return ``faces`` as an ``(f, 3)`` int64 array whose indices are in ``[0, n_points)``."""
     arr = np.asarray(faces)

@@ -801,16 +801,8 @@ def cch_histogram(
     return self_histogram(grid, point_bins, bins), point_bins
 
 
-def cch_paper_saliency(
-    points,
-    curvature,
-    *,
-    radius=None,
-    bins=None,
-    quantization: str = "uniform",
-    clip_percentiles=CLIP_PERCENTILES,
-    settings: CCHSettings | None = None,
-):
+def cch_paper_saliency(points, curvature, *, radius=None, bins=None, quantization: str = "uniform",
+                       clip_percentiles=CLIP_PERCENTILES, settings: CCHSettings | None = None):  # fmt: skip
     """CCH saliency of every point (eqs. 1–5): method ``"cch-paper"``.
 
     Parameters

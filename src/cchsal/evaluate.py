@@ -230,10 +230,7 @@ def similarity(saliency, ground_truth) -> float:
 
     A constant map becomes the uniform distribution.
 
-    Raises
-    ------
-    ValueError
-        Shapes that differ, fewer than 2 elements, non-finite values.
+    Raises ValueError as :func:`correlation` does.
 
     Examples
     --------
@@ -306,10 +303,7 @@ def nss(saliency, ground_truth, *, top: float = DEFAULT_TOP) -> float:
 
     NaN when the saliency is constant.
 
-    Raises
-    ------
-    ValueError
-        Shapes that differ, fewer than 2 elements, non-finite values, ``top`` outside (0, 1).
+    Raises ValueError as :func:`auc` does.
 
     Examples
     --------

@@ -13,7 +13,7 @@ import os
 
 import numpy as np
 
-from cchsal._validate import as_faces, as_points
+from cchsal._validate import as_mesh
 from cchsal.defaults import DEFAULT_METHOD
 from cchsal.io import read
 from cchsal.methods import METHODS, SaliencyResult, get
@@ -40,14 +40,7 @@ def as_geometry(surface_or_points, faces=None):
         points, mesh_faces = surface_or_points.vertices, surface_or_points.faces
     else:
         points, mesh_faces = surface_or_points, None
-    if faces is not None:
-        mesh_faces = faces
-    points = as_points(points)
-    if mesh_faces is not None:
-        mesh_faces = as_faces(mesh_faces, len(points))
-        if len(mesh_faces) == 0:
-            mesh_faces = None
-    return points, mesh_faces
+    return as_mesh(points, mesh_faces if faces is None else faces)
 
 
 def saliency_details(

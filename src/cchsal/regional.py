@@ -279,32 +279,16 @@ def pair_information(histogram) -> np.ndarray:
     return out
 
 
-def regional_cch_saliency(
-    points,
-    curvature,
-    *,
-    radius=None,
-    bins=None,
-    quantization: str = "uniform",
-    clip_percentiles=CLIP_PERCENTILES,
-    spread: float = SPREAD_FRACTION,
-    settings: CCHSettings | None = None,
-):
+def regional_cch_saliency(points, curvature, *, radius=None, bins=None, quantization: str = "uniform",
+                          clip_percentiles=CLIP_PERCENTILES, spread: float = SPREAD_FRACTION,
+                          settings: CCHSettings | None = None):  # fmt: skip
     """Regional CCH saliency: the mean self-information of a point's bin pairs, spread over its ball.
 
     Parameters
     ----------
-    points : (n, 3) float
-    curvature : (n,) float
-        Gaussian curvature per point (see :func:`cchsal.curvature.gaussian_curvature`).
-    radius : float, optional
-        CCH ball radius r; default 4 % of the bounding-box diagonal (the paper's).
-    bins : int, optional
-        Bins k; default :func:`cchsal.cch.bins_for` ``(n)`` (the paper's).
-    quantization : {"uniform", "clipped"}
-        See :func:`cchsal.cch.quantize`.
-    clip_percentiles : (2,) float
-        Percentiles bounding the ``"clipped"`` quantization.
+    points, curvature, radius, bins, quantization, clip_percentiles
+        As in :func:`cchsal.cch.cch_histogram` (the paper's defaults: r = 4 % of the
+        bounding-box diagonal, :func:`cchsal.cch.bins_for` ``(n)`` bins, uniform bins).
     spread : float
         Gaussian spread ``sigma = spread x radius`` (>= 0; the filter's ball is
         ``2 sigma``). Default :data:`cchsal.defaults.SPREAD_FRACTION` (0.5: the filter's

@@ -349,10 +349,8 @@ def render(
 
     Parameters
     ----------
-    points : (n, 3) float
-        Mesh vertices or point cloud.
-    faces : (f, 3) int, optional
-        Triangles. With faces the mesh is drawn with smooth shading and ``scalar``
+    points, faces : (n, 3) float and (f, 3) int, optional
+        A mesh, or a point cloud without faces. With faces the mesh is drawn with smooth shading and ``scalar``
         interpolated across each face; without, every point is a shaded sphere splat.
         Vertices that no face uses are not drawn.
     scalar : (n,) float, optional

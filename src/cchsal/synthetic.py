@@ -432,16 +432,8 @@ def bumpy_sphere(
     return points, faces, displacement > mask_fraction * bump_height
 
 
-def bumpy_sphere_cloud(
-    n_points: int,
-    n_bumps: int = 4,
-    bump_height: float = 0.15,
-    bump_width: float = 0.15,
-    rng=None,
-    *,
-    radius: float = 1.0,
-    mask_fraction: float = 0.01,
-) -> tuple[np.ndarray, np.ndarray]:
+def bumpy_sphere_cloud(n_points: int, n_bumps: int = 4, bump_height: float = 0.15, bump_width: float = 0.15, rng=None,
+                       *, radius: float = 1.0, mask_fraction: float = 0.01) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """Point cloud on the same smooth surface as :func:`bumpy_sphere` (no mesh).
 
     Samples are area-weighted on a fine bumpy icosphere (level 6), then moved onto the smooth

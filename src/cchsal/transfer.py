@@ -26,21 +26,9 @@ __all__ = ["face_areas", "face_to_vertex", "nearest_transfer", "vertex_to_face"]
 
 
 def face_areas(points, faces) -> np.ndarray:
-    """Area of every triangle.
+    """Area of every triangle of ``points`` (n, 3) and ``faces`` (f, 3): (f,) float64.
 
-    Parameters
-    ----------
-    points : (n, 3) float
-    faces : (f, 3) int
-
-    Returns
-    -------
-    (f,) float64
-
-    Raises
-    ------
-    ValueError
-        Bad shapes or face indices out of range.
+    Raises ValueError for bad shapes or face indices out of range.
     """
     points = as_points(points)
     faces = as_faces(faces, len(points))
@@ -99,12 +87,8 @@ def face_to_vertex(values, points, faces) -> np.ndarray:
     Returns
     -------
     (n,) float64
-
-    Raises
-    ------
-    ValueError
-        Shapes that do not match (``values`` must have one entry per face), non-finite
-        values, or a mesh without faces.
+        Raises ValueError for shapes that do not match (``values`` must have one entry per
+        face), non-finite values, or a mesh without faces.
 
     Examples
     --------

@@ -237,14 +237,8 @@ def _clusters(points, normals, area, count, rng):
     return remap[labels], int(keep.sum()), spacing2
 
 
-def cluster_saliency(
-    points,
-    faces=None,
-    *,
-    clusters: int | None = None,
-    neighbors: int = DEFAULT_NEIGHBORS,
-    rng=0,
-) -> np.ndarray:
+def cluster_saliency(points, faces=None, *, clusters: int | None = None, neighbors: int = DEFAULT_NEIGHBORS,
+                     rng=0) -> np.ndarray:  # fmt: skip
     """Cluster-based point set saliency (Tasse et al. 2015) at every point.
 
     Parameters

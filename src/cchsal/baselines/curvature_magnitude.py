@@ -19,24 +19,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from cchsal._validate import as_faces, as_points
+from cchsal._validate import as_mesh
 from cchsal.curvature import curvature_values
 
 __all__ = ["abs_gaussian_curvature_saliency", "abs_mean_curvature_saliency"]
 
 
-def _inputs(points, faces):
-    points = as_points(points)
-    if faces is not None:
-        faces = as_faces(faces, len(points))
-        if len(faces) == 0:
-            faces = None
-    return points, faces
-
-
 def _magnitude(points, faces, curvature, kind, method):
     """|curvature| with the estimator name (or the values) resolved as every method does."""
-    points, faces = _inputs(points, faces)
+    points, faces = as_mesh(points, faces)
     values, _ = curvature_values(points, faces, curvature, kind=kind, method=method)
     return np.abs(values)
 
@@ -76,31 +67,15 @@ def abs_mean_curvature_saliency(points, faces=None, *, curvature="auto") -> np.n
 
 
 def abs_gaussian_curvature_saliency(points, faces=None, *, curvature="auto") -> np.ndarray:
-    """``|K|``: the magnitude of the Gaussian curvature at every point.
+    """``|K|``: the magnitude of the Gaussian curvature at every point (``1/R²`` on a sphere of radius R).
 
-    Parameters
-    ----------
-    points : (n, 3) float
-    faces : (f, 3) int, optional
-    curvature : str or (n,) float
-        A :func:`cchsal.curvature.gaussian_curvature` estimator (``"auto"``, ``"quadric"``,
-        ``"angle_defect"`` for meshes) or the Gaussian curvature itself.
+    ``points`` and ``faces`` as in :func:`abs_mean_curvature_saliency`; ``curvature`` a
+    :func:`cchsal.curvature.gaussian_curvature` estimator (``"auto"``, ``"quadric"``,
+    ``"angle_defect"`` for meshes) or the Gaussian curvature itself. Returns (n,) float64
+    ``>= 0``; raises as :func:`abs_mean_curvature_saliency`.
 
-    Returns
-    -------
-    (n,) float64
-        ``>= 0``; ``1/R²`` everywhere on a sphere of radius R.
-
-    Raises
-    ------
-    ValueError
-        As :func:`abs_mean_curvature_saliency`.
-
-    Examples
-    --------
     >>> from cchsal.synthetic import sphere_mesh
-    >>> points, faces = sphere_mesh(2.0, subdivisions=3)
-    >>> s = abs_gaussian_curvature_saliency(points, faces)
+    >>> s = abs_gaussian_curvature_saliency(*sphere_mesh(2.0, subdivisions=3))
     >>> bool(abs(s.mean() / 0.25 - 1) < 0.15)  # within the fit's error on a faceted sphere
     True
     """

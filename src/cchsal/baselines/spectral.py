@@ -88,8 +88,7 @@ def laplacian(points, faces):
 
     Parameters
     ----------
-    points : (n, 3) float
-    faces : (f, 3) int
+    points, faces : the mesh, (n, 3) float and (f, 3) int
 
     Returns
     -------

@@ -367,12 +367,8 @@ def figure_3(
 
     Parameters
     ----------
-    out_dir : str or os.PathLike
-    quick : bool
-        Smaller panels.
-    model : str
-        A key of :data:`MODELS`.
-    data_dir : str or os.PathLike, optional
+    out_dir, quick, model, data_dir
+        As in :func:`figure_2`.
     bins, row : int
         Histogram size k and the row shown in panel (a).
     """
@@ -470,14 +466,7 @@ def figure_4(out_dir, *, quick: bool = False, model: str = "bunny", data_dir=Non
 
     The curvature is computed once; k is the default :func:`cchsal.cch.bins_for` (N).
 
-    Parameters
-    ----------
-    out_dir : str or os.PathLike
-    quick : bool
-        Smaller panels.
-    model : str
-        A key of :data:`MODELS`.
-    data_dir : str or os.PathLike, optional
+    ``out_dir``, ``quick``, ``model`` and ``data_dir`` as in :func:`figure_2`.
     """
     variants = [{"radius_fraction": fraction} for fraction in RADIUS_FRACTIONS]
     captions = [f"({letter}) r = {fraction * 100:g} %" for letter, fraction in zip("abcd", RADIUS_FRACTIONS)]
@@ -614,19 +603,12 @@ def figure_8(out_dir, *, quick: bool = False, models=("bunny", "horse"), data_di
     ``FIG8_POINT_FRACTION`` most salient points
     (:func:`cchsal.sampling.sample_by_saliency` with ``mode="top"``), (d) the mesh
     simplified by CCH-weighted QEM (:func:`cchsal.simplification.simplify` with
-    :func:`cchsal.simplification.saliency_weights` in the package's ``QEM_WEIGHT_MODE``, eq. 7
-    on S / mean(S) floored at 1: eq. 7 as written collapses the zero-saliency half of the
+    :func:`cchsal.simplification.saliency_weights` in the package's ``QEM_WEIGHT_MODE``,
+    the bounded rank weights: eq. 7 as written collapses the zero-saliency half of the
     bunny, benchmarks/log/results-simplification.md) to 5 % of its faces — "95 %
     simplified" read as 95 % of the faces removed — drawn with its edges.
 
-    Parameters
-    ----------
-    out_dir : str or os.PathLike
-    quick : bool
-        Smaller panels.
-    models : sequence of str
-        Keys of :data:`MODELS`, one row each.
-    data_dir : str or os.PathLike, optional
+    ``out_dir``, ``quick``, ``models`` (one row each) and ``data_dir`` as in :func:`figure_7`.
     """
 
     out = _out(out_dir)

@@ -223,6 +223,11 @@ def _label(image, columns, lines, panel):
     return np.ascontiguousarray(drawn[:height, :width])
 
 
+def _per_model_rows(rows, models, cells_of) -> list:
+    """One Markdown table row per method: its label, then ``cells_of(row, model)`` for every model."""
+    return [f"| `{row.label}` | " + " | ".join(c for model in models for c in cells_of(row, model)) + " |" for row in rows]
+
+
 def _fmt(value, digits=2) -> str:
     return "—" if value is None or (isinstance(value, float) and np.isnan(value)) else f"{value:.{digits}f}"
 
@@ -274,12 +279,10 @@ def _markdown(rows, models, precision, chance, stability, cost, image, command, 
             "| method | " + " | ".join(f"{m} resample | {m} noise" for m in models) + " |",
             "|---|" + "---|---|" * len(models),
         ]
-        for row in rows:
-            cells = []
-            for model in models:
-                cells.append("mesh only" if _needs_faces(row) else _fmt(stability.get((row.label, model, "resample"))))
-                cells.append(_fmt(stability.get((row.label, model, "noise"))))
-            lines.append(f"| `{row.label}` | " + " | ".join(cells) + " |")
+        lines += _per_model_rows(rows, models, lambda row, model: [
+            "mesh only" if _needs_faces(row) else _fmt(stability.get((row.label, model, "resample"))),
+            _fmt(stability.get((row.label, model, "noise"))),
+        ])  # fmt: skip
         lines += [
             "",
             "## Cost",
@@ -291,12 +294,9 @@ def _markdown(rows, models, precision, chance, stability, cost, image, command, 
             "| method | " + " | ".join(f"{m} s | {m} MB" for m in models) + " |",
             "|---|" + "---|---|" * len(models),
         ]
-        for row in rows:
-            cells = []
-            for model in models:
-                seconds_, megabytes = cost.get((row.label, model), (None, None))
-                cells += [_fmt(seconds_), _fmt(megabytes, 0)]
-            lines.append(f"| `{row.label}` | " + " | ".join(cells) + " |")
+        lines += _per_model_rows(rows, models, lambda row, model: [
+            _fmt(cost.get((row.label, model), (None, None))[0]), _fmt(cost.get((row.label, model), (None, None))[1], 0),
+        ])  # fmt: skip
     return "\n".join(lines) + "\n"
 
 

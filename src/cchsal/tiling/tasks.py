@@ -311,10 +311,7 @@ def tile_saliency_sums(core, core_bins, halo, halo_bins, radius, histogram, *, b
         tile's ``core_*`` and the other tiles' ``halo_*`` for it, they are the sums of
         :func:`cchsal.cch.self_saliency_sums` on the whole cloud.
 
-    Raises
-    ------
-    ValueError, TypeError
-        As :func:`cchsal.cch.self_saliency_sums`.
+    Raises ValueError or TypeError as :func:`cchsal.cch.self_saliency_sums` does.
     """
     core_bins = np.asarray(core_bins, dtype=np.int64)
     totals = histogram_totals(histogram) if totals is None else totals
