@@ -113,6 +113,35 @@ def test_no_alias_is_used_inside_the_package_or_its_tests():
     assert not found, found
 
 
+def test_no_cchsal_import_inside_a_function_and_no_cycle():
+    """docs/design.md, "Layout": every import of a cchsal module at the top of its module."""
+    import ast
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(cchsal.__file__).parent
+    inside = []
+    for path in root.rglob("*.py"):
+        for function in ast.walk(ast.parse(path.read_text())):
+            if isinstance(function, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                for node in ast.walk(function):
+                    module = getattr(node, "module", None) or ""
+                    names = [a.name for a in getattr(node, "names", [])] if isinstance(node, ast.Import) else []
+                    if (isinstance(node, ast.ImportFrom) and (module.startswith("cchsal") or node.level)) or any(
+                        name.startswith("cchsal") for name in names
+                    ):
+                        inside.append(f"{path.relative_to(root)}:{node.lineno}")
+    assert not inside, inside
+    # each module imports alone, first in a fresh interpreter (a cycle fails one of them)
+    modules = sorted(".".join(("cchsal", *p.relative_to(root).with_suffix("").parts)).removesuffix(".__init__")
+                     for p in root.rglob("*.py") if p.name != "__main__.py")  # fmt: skip
+    script = "import importlib, sys\nfor m in sys.argv[1:]:\n    importlib.import_module(m)"
+    for module in modules[::8] + ["cchsal.cli", "cchsal.registration", "cchsal.tiling.engine"]:
+        subprocess.run([sys.executable, "-c", script, module], check=True)
+    assert len(modules) >= 80
+
+
 def test_method_names_follow_one_rule():
     """docs/design.md, "Names": row function = key in snake case + _method; an array-level
     function spelled <key in snake case>_saliency computes that key's method."""

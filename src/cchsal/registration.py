@@ -44,6 +44,8 @@ from cchsal.sampling import (  # noqa: F401 - re-exported for the module's old u
     sample_voxel,
     voxel_size_for_fraction,
 )
+from cchsal import keypoint_detection  # coarse_register through the module: Open3D only inside it
+from cchsal.keypoint_detection import point_spacing
 
 #: Named initial guesses of :func:`register`.
 REGISTRATION_INITS = ("identity", "keypoints")
@@ -301,16 +303,8 @@ class ICPTarget:
         self._cloud = self._small_gicp.PointCloud(local)
         self._tree = self._small_gicp.KdTree(self._cloud, num_threads=self.num_threads)
 
-    def align(
-        self,
-        source,
-        *,
-        init=None,
-        max_iterations: int = ICP_MAX_ITERATIONS,
-        max_correspondence_distance=None,
-        rotation_epsilon_deg: float = ICP_ROTATION_EPSILON_DEG,
-        translation_epsilon=None,
-    ) -> ICPResult:
+    def align(self, source, *, init=None, max_iterations: int = ICP_MAX_ITERATIONS, max_correspondence_distance=None,
+              rotation_epsilon_deg: float = ICP_ROTATION_EPSILON_DEG, translation_epsilon=None) -> ICPResult:  # fmt: skip
         """Register ``source`` onto the prepared target; see :func:`register`."""
         # Three points fix a rigid transform; small_gicp itself prints a warning (to the
         # console, not through Python) for sources of 10 points or fewer.
@@ -437,11 +431,7 @@ def register(
         if init == "identity":
             init = None
         else:
-            # lazy: cchsal.keypoint_detection loads cchsal.pipeline and the saliency methods, which a
-            # plain ICP does not need; coarse_register also needs Open3D (an optional extra)
-            from cchsal.keypoint_detection import coarse_register
-
-            init = coarse_register(source, target).transform
+            init = keypoint_detection.coarse_register(source, target).transform
     result = ICPTarget(target, num_threads=num_threads).align(
         source,
         init=init,
@@ -471,7 +461,6 @@ def _warn_on_poor_overlap(source, target, transform) -> None:
 
     from scipy.spatial import cKDTree
 
-    from cchsal.keypoint_detection import point_spacing
 
     try:
         reach = OVERLAP_SPACINGS * point_spacing(target)

@@ -26,6 +26,7 @@ from cchsal.io import MESH_SUFFIXES, WRITE_SUFFIXES, mesh_problems, read, write,
 from cchsal.methods import METHODS, check_method_options, curvature_choices, get
 from cchsal.pipeline import saliency_details
 import cchsal._jit as jit
+from cchsal.diagnostics import result_warnings
 
 EXIT_OK, EXIT_INPUT, EXIT_INTERNAL = 0, 1, 2
 
@@ -448,7 +449,6 @@ def compute(surface, args, ui: UI):
     stages = {"cch": (cch, regional, smooth), "cch-paper": (cch,), "lee": (lee,)}.get(args.method)
     if stages is not None and ui.interactive and jit.first_run(curvature, *stages):
         ui.note("compiling kernels (first run only)… `cchsal compile` does it ahead, e.g. in a container image")
-    from cchsal.diagnostics import result_warnings
 
     options = method_options(args)
     if not surface.is_mesh and args.curvature in MESH_CURVATURES:

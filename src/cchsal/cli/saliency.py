@@ -18,7 +18,6 @@ from cchsal.io import mesh_problems, write
 from cchsal.neighbors import neighbor_counts
 from cchsal.settings import resolve_cch_settings
 from cchsal.defaults import DEFAULT_METHOD, DEFAULT_QUANTIZATION, RADIUS_FRACTION, SEED_CLI, SPREAD_FRACTION
-from cchsal.diagnostics import result_warnings
 from cchsal.sampling import sample_by_saliency, sample_count
 from cchsal.tiling import TILED_METHODS, saliency_file
 import cchsal.data
