@@ -117,9 +117,9 @@ def test_a_threshold_above_every_response_warns(tmp_path, capsys):
     points, _ = sphere_mesh(1.0, subdivisions=3)
     field = points[:, 2] ** 2
     with pytest.warns(UserWarning, match=r"threshold 2 is at or above the response of every keypoint \(the strongest is 1\)"):
-        assert cchsal.keypoints(points, field, threshold=2.0).size == 0
+        assert cchsal.keypoints(points, saliency=field, threshold=2.0).size == 0
     with pytest.warns(UserWarning, match="the response is the same at every point"):
-        cchsal.keypoints(points, np.ones(len(points)), count=3)
+        cchsal.keypoints(points, saliency=np.ones(len(points)), count=3)
     cchsal.write_ply(tmp_path / "sphere.ply", points)
     assert main(["keypoints", str(tmp_path / "sphere.ply"), "-o", str(tmp_path / "k.npy"), "--method", "absh",
                  "--threshold", "1e9", "--quiet"]) == 0  # fmt: skip
