@@ -88,10 +88,10 @@ def sampled_regional(points, curvature, radius, k, neighbors, *, spread=0.5, see
     """Steps 1-6 of the definition: the sampled regional CCH saliency, in float64.
 
     ``neighbors = M`` bounds the spread's sample; the histogram's and the information's
-    hold at most ``ceil(M / 2)`` (``information_neighbors`` overrides it). ``exact_histogram``:
+    hold at most ``ceil(M / 4)`` (``information_neighbors`` overrides it). ``exact_histogram``:
     use this H instead of the sampled one (a diagnostic of the study).
     """
-    m = (neighbors + 1) // 2 if information_neighbors is None else information_neighbors
+    m = (neighbors + 3) // 4 if information_neighbors is None else information_neighbors
     spread_m = neighbors
     points = np.asarray(points, float)
     n = len(points)

@@ -87,7 +87,7 @@ def test_the_definition_with_every_ball_in_m_is_the_exact_regional_cch():
     curvature = gaussian_curvature(points, faces)
     r, k = default_radius(points), bins_for(len(points))
     exact = regional_cch_saliency(points, curvature, radius=r, bins=k)
-    twin, details = sampled_regional(points, curvature, r, k, 2 * len(points), details=True)
+    twin, details = sampled_regional(points, curvature, r, k, 4 * len(points), details=True)
     assert (details["center_levels"] == 0).all()
     # the fixed-point rounding of the kernels: each term within 2^-37 of max |W| ~ 2^-33
     np.testing.assert_allclose(twin, exact, rtol=0, atol=1e-12 * exact.max())
@@ -107,8 +107,8 @@ def test_the_sample_holds_at_most_m_and_its_level_is_the_smallest(m):
         assert at <= m
         if level[c] > 0:
             assert (levels[neighbors] >= level[c] - 1).sum() > m
-    s, details = sampled_regional(points, np.arange(n) % 11, r, 11, 2 * m, details=True)
-    assert details["sample_sizes"].max() <= m and details["spread_sample_sizes"].max() <= 2 * m
+    s, details = sampled_regional(points, np.arange(n) % 11, r, 11, 4 * m, details=True)
+    assert details["sample_sizes"].max() <= m and details["spread_sample_sizes"].max() <= 4 * m
     assert np.isfinite(s).all() and (s >= 0).all()
 
 
@@ -118,7 +118,7 @@ def test_the_sampled_estimate_converges_to_the_exact_one():
     points, curvature = cloud(2500)
     r, k = 0.15, 40
     exact = regional_cch_saliency(points, curvature, radius=r, bins=k)
-    errors = [np.abs(sampled_regional(points, curvature, r, k, m) - exact).max() for m in (8, 64, 5000)]
+    errors = [np.abs(sampled_regional(points, curvature, r, k, m) - exact).max() for m in (8, 64, 10000)]
     assert errors[0] > errors[1] > errors[2] and errors[2] <= 1e-12 * exact.max()
 
 
@@ -154,3 +154,161 @@ def test_build_levels_stacks_each_level_in_row_order(n):
         if len(stack.dense_rows):
             table = stack.dense_rows[stack.dense_start[level] : stack.dense_start[level + 1]]
             np.testing.assert_array_equal(table[keys], np.arange(len(keys)))
+
+
+# --------------------------------------------------------------------------- the kernels against the definition
+
+
+def settings_for(points, radius, bins, spread):
+    from cchsal.settings import resolve_cch_settings
+
+    return resolve_cch_settings(points, radius=radius, bins=bins, spread=spread)
+
+
+@pytest.mark.parametrize("m", [2, 9, 64])
+@pytest.mark.parametrize("spread", [0.5, 0.0, 1.0])
+def test_sampled_regional_is_its_definition(m, spread):
+    from cchsal.ball_sampling import SampledBalls
+    from cchsal.regional import sampled_regional_cch_saliency
+    from cchsal.cch import quantize
+
+    points, curvature = cloud(2000, seed=m)
+    points[:30] = points[30:60]  # duplicates: other points at the center's place are neighbors
+    r, k = 0.11, 23
+    settings = settings_for(points, r, k, spread)
+    got = sampled_regional_cch_saliency(points, curvature, settings=settings, neighbors=m, seed=5)
+    want, details = sampled_regional(points, curvature, r, k, m, spread=spread, seed=5, details=True)
+    # the levels and the histogram are integers: equal
+    n = len(points)
+    balls = SampledBalls(points, np.arange(n), r, settings.spread_radius, m, level_sizes(n, 5), seed=5)
+    np.testing.assert_array_equal(balls._in_center_order(balls.levels), details["center_levels"])
+    if spread:
+        np.testing.assert_array_equal(balls._in_center_order(balls.spread_levels), details["spread_levels"])
+    u = balls.histogram(quantize(curvature, k), k)
+    np.testing.assert_array_equal(u + u.T, details["histogram"])
+    # the sums: each term rounded once to 2^-s (s >= 30 here), a few ulps of float64 besides
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * want.max())
+
+
+def test_sampled_regional_with_every_ball_in_m_is_the_exact_one():
+    from cchsal.regional import sampled_regional_cch_saliency
+
+    points, curvature = cloud(1500)
+    settings = settings_for(points, 0.1, 17, 0.5)
+    exact = regional_cch_saliency(points, curvature, settings=settings)
+    got = sampled_regional_cch_saliency(points, curvature, settings=settings, neighbors=4 * len(points))
+    np.testing.assert_allclose(got, exact, rtol=0, atol=1e-12 * exact.max())
+
+
+def test_sampled_regional_is_the_same_bits_on_any_threads_and_on_a_tile():
+    import numba
+
+    from cchsal.ball_sampling import SampledBalls
+    from cchsal.regional import sampled_regional_cch_saliency
+    from cchsal.cch import quantize
+    from cchsal.regional import pair_information
+
+    points, curvature = cloud(6000, seed=9)
+    r, k, m = 0.08, 31, 40
+    settings = settings_for(points, r, k, 0.5)
+    before = numba.get_num_threads()
+    results = []
+    try:
+        for threads in sorted({1, 2, numba.config.NUMBA_NUM_THREADS}):
+            numba.set_num_threads(threads)
+            results.append(sampled_regional_cch_saliency(points, curvature, settings=settings, neighbors=m))
+    finally:
+        numba.set_num_threads(before)
+    for other in results[1:]:
+        np.testing.assert_array_equal(results[0], other)
+    # a tile: the points within r of a box, in another order, with their input indices
+    n = len(points)
+    sizes = level_sizes(n, 0)
+    bins = quantize(curvature, k)
+    whole = SampledBalls(points, np.arange(n), r, r, m, sizes)
+    u = whole.histogram(bins, k)
+    table = pair_information(u + u.T)
+    information = whole.information(bins, table)
+    core = np.flatnonzero((points[:, 0] < 0.4) & (points[:, 1] > 0.3))
+    near = np.flatnonzero((points[:, 0] < 0.4 + 2 * r) & (points[:, 1] > 0.3 - 2 * r))
+    rows = np.random.default_rng(1).permutation(near)
+    tile = SampledBalls(points[rows], rows, r, r, m, sizes, centers=np.flatnonzero(np.isin(rows, core)))
+    centers = rows[tile.centers]
+    np.testing.assert_array_equal(
+        tile.histogram(bins[rows], k), SampledBalls(points, np.arange(n), r, r, m, sizes, centers=centers).histogram(bins, k)
+    )
+    np.testing.assert_array_equal(tile.information(bins[rows], table), information[centers])
+    bound = float(np.abs(information).max())
+    np.testing.assert_array_equal(
+        tile.spread(information[rows], settings.sigma, bound), whole.spread(information, settings.sigma, bound)[centers]
+    )
+
+
+@pytest.mark.parametrize(("spread", "scheduler"), [(0.5, "sync"), (1.0, None), (0.0, "sync"), (0.5, "processes")])
+def test_tiled_sampled_regional_is_the_same_bits(spread, scheduler):
+    from cchsal.regional import sampled_regional_cch_saliency
+    from cchsal.tiling import tiled_cch
+
+    if scheduler == "processes":
+        pytest.importorskip("distributed")
+    points, curvature = cloud(5000, seed=4)
+    settings = settings_for(points, 0.09, 29, spread)
+    untiled = sampled_regional_cch_saliency(points, curvature, settings=settings, neighbors=48)
+    workers = None if scheduler == "sync" else 2
+    result = tiled_cch(points, curvature, radius=0.09, bins=29, spread=spread, neighbors=48, tiles=4, n_workers=workers,
+                       scheduler=scheduler)  # fmt: skip
+    np.testing.assert_array_equal(result.saliency, untiled)
+
+
+@pytest.mark.parametrize("kind", ["mesh", "cloud"])
+@pytest.mark.parametrize("neighbors", ["auto", 64])
+def test_the_sampled_default_finds_the_bumps_at_one_percent_noise(kind, neighbors):
+    # the exact regional CCH puts >= 90 % of its top 10 % on the bumps (tests/test_regional.py);
+    # the bar for the sampled default is 80 %. The balls here hold about 40 points:
+    # "auto" reads them whole, 64 (16 for the information) samples them
+    from cchsal import saliency
+
+    precision = []
+    for seed in (0, 1):
+        if kind == "mesh":
+            points, faces, mask = synthetic.bumpy_sphere(subdivisions=5, rng=seed)
+        else:
+            (points, mask), faces = synthetic.bumpy_sphere_cloud(10000, rng=seed), None
+        points = synthetic.add_noise(points, 0.01, 1000 + seed)
+        s = saliency(points, faces, neighbors=neighbors)
+        top = np.argsort(-s, kind="stable")[: len(s) // 10]
+        precision.append(mask[top].mean())
+    assert np.mean(precision) >= 0.8
+
+
+@pytest.mark.parametrize("value", ["0", "-3", "2.5", "many"])
+@pytest.mark.parametrize("command", ["saliency", "info"])
+def test_cli_refuses_bad_neighbors_in_one_line(command, value, capsys, tmp_path):
+    import cchsal.data
+    from cchsal.cli import main
+
+    argv = [command, str(cchsal.data.path("cow.obj")), "--neighbors", value]
+    if command == "saliency":
+        argv += ["-o", str(tmp_path / "o.npy")]
+    with pytest.raises(SystemExit) as exit_info:
+        main(argv)
+    assert exit_info.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and f"--neighbors: expected 'auto', 'all' or an integer >= 1; got '{value}'" in err[0]
+
+
+def test_cli_neighbors_all_is_the_exact_default_and_info_reports_the_reads(capsys, tmp_path):
+    import cchsal.data
+    from cchsal.cli import main
+
+    cow = str(cchsal.data.path("cow.obj"))
+    assert main(["saliency", cow, "-o", str(tmp_path / "all.npy"), "--neighbors", "all", "--quiet"]) == 0
+    assert main(["saliency", cow, "-o", str(tmp_path / "n8.npy"), "--neighbors", "8", "--quiet"]) == 0
+    exact = cchsal.saliency(cow, neighbors="all")
+    np.testing.assert_array_equal(np.load(tmp_path / "all.npy"), exact)
+    np.testing.assert_array_equal(np.load(tmp_path / "n8.npy"), cchsal.saliency(cow, neighbors=8))
+    assert main(["info", cow, "--neighbors", "8"]) == 0
+    out = capsys.readouterr().out
+    assert "reads       at most" in out and "(--neighbors 8: 2 and 8 per ball)" in out
+    assert main(["info", cow, "--neighbors", "100000"]) == 0
+    assert "every ball fits: the exact result" in capsys.readouterr().out

@@ -54,6 +54,9 @@ def _cases(tmp):
         (["saliency", COW, "-o", npy, "--tiles", "2", "--work-dir", COW], "--work-dir .*is not a folder"),
         (["saliency", COW, "-o", ply, "--tiles", "2"], "tiled saliency writes .las, .laz or .npy"),
         (["saliency", COW, "-o", npy, "--scheduler", "bogus"], "--scheduler bogus: expected an address like tcp://host"),
+        (["saliency", COW, "-o", ply, "--method", "lee", "--neighbors", "8"], "--neighbors applies to --method cch"),
+        (["saliency", COW, "-o", npy, "--tiles", "2", "--method", "cch-paper", "--neighbors", "8"],
+         "--neighbors applies to --method cch"),
         # info
         (["info", COW, "--radius", "-1"], "--radius must be a finite number > 0"),
         (["info", COW, "--radius-frac", "0"], "--radius-frac must be a finite number > 0"),

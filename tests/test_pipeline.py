@@ -9,6 +9,8 @@ import pytest
 import cchsal
 import cchsal.data
 from cchsal import methods
+from cchsal.ball_sampling import AUTO_NEIGHBORS
+from cchsal.regional import sampled_regional_cch_saliency
 from cchsal.cch import bins_for, cch_paper_saliency
 from cchsal.regional import regional_cch_saliency
 from cchsal.curvature import gaussian_curvature, mean_curvature
@@ -17,6 +19,7 @@ from cchsal.io import Surface, read
 from cchsal.lee import lee_saliency
 from cchsal.methods import METHODS, Method, SaliencyResult
 from cchsal.pipeline import as_geometry, saliency, saliency_details
+from cchsal.settings import resolve_cch_settings
 from cchsal.synthetic import sphere_mesh
 
 ROOT = Path(__file__).parents[1]
@@ -65,15 +68,21 @@ def test_default_is_the_regional_cch_with_the_paper_histogram(sphere):
     points, faces = sphere
     k = gaussian_curvature(points, faces)
     diagonal = np.linalg.norm(points.max(axis=0) - points.min(axis=0))
-    expected = regional_cch_saliency(points, k, radius=0.04 * diagonal, bins=bins_for(len(points)), spread=0.5)
+    exact = regional_cch_saliency(points, k, radius=0.04 * diagonal, bins=bins_for(len(points)), spread=0.5)
+    # the default samples the balls (neighbors="auto"); these are smaller than its bound, so
+    # it is the exact regional CCH up to the rounding of -log P, and --neighbors all is it
+    settings = resolve_cch_settings(points, neighbors="auto")
+    expected = sampled_regional_cch_saliency(points, k, settings=settings, neighbors=AUTO_NEIGHBORS)
+    np.testing.assert_allclose(expected, exact, rtol=0, atol=1e-12 * exact.max())
+    np.testing.assert_array_equal(saliency_details(points, faces, neighbors="all").saliency, exact)
     result = saliency_details(points, faces)
     np.testing.assert_array_equal(result.saliency, expected)
     np.testing.assert_array_equal(result.curvature, k)
     assert result.method == "cch" and result.curvature_method == "auto"
     assert result.parameters == {"radius": pytest.approx(0.04 * diagonal), "bins": bins_for(len(points)),
-                                 "quantization": "uniform", "spread": 0.5}  # fmt: skip
+                                 "quantization": "uniform", "spread": 0.5, "neighbors": AUTO_NEIGHBORS}  # fmt: skip
     np.testing.assert_array_equal(
-        saliency(points, faces, spread=0.0, quantization="clipped"),
+        saliency(points, faces, spread=0.0, quantization="clipped", neighbors="all"),
         regional_cch_saliency(points, k, bins=bins_for(len(points)), quantization="clipped", spread=0.0),
     )
     assert (result.radius, result.bins, result.quantization) == tuple(result.parameters.values())[:3]
@@ -113,7 +122,7 @@ def test_path_surface_trimesh_and_arrays_agree():
 def test_given_curvature_is_used_as_is(sphere):
     points, faces = sphere
     values = np.linspace(-1.0, 1.0, len(points))
-    result = saliency_details(points, faces, curvature=values, radius=0.5, bins=8)
+    result = saliency_details(points, faces, curvature=values, radius=0.5, bins=8, neighbors="all")
     assert result.curvature_method == "given"
     np.testing.assert_array_equal(result.curvature, values)
     np.testing.assert_array_equal(result.saliency, regional_cch_saliency(points, values, radius=0.5, bins=8))

@@ -62,7 +62,7 @@ def test_the_functions_take_settings_bit_for_bit(cloud):
 
 def test_the_methods_take_settings():
     points, faces, _ = bumpy_sphere(subdivisions=3, rng=0)
-    settings = resolve_cch_settings(points, radius_fraction=0.05, spread=0.25)
+    settings = resolve_cch_settings(points, radius_fraction=0.05, spread=0.25, neighbors="auto")  # the method's default
     result = saliency_details(points, faces, settings=settings)
     assert np.array_equal(result.saliency, saliency_details(points, faces, radius_fraction=0.05, spread=0.25).saliency)
     assert result.parameters == settings.parameters()
@@ -130,3 +130,34 @@ def test_the_pair_budget_is_checked_once_here(cloud, monkeypatch):
     monkeypatch.setenv("CCHSAL_MAX_PAIRS", "1e5")
     assert isinstance(settings, CCHSettings)
     assert np.isfinite(regional_cch_saliency(points[:200], np.zeros(200), settings=settings)).all()
+
+
+def test_neighbors_resolve_and_are_checked(cloud):
+    from cchsal.ball_sampling import AUTO_NEIGHBORS
+
+    points, _ = cloud
+    assert resolve_cch_settings(points).neighbors is None  # the function's default reads every pair
+    assert resolve_cch_settings(points, neighbors="auto").neighbors == AUTO_NEIGHBORS
+    assert resolve_cch_settings(points, neighbors=12, seed=4).parameters()["neighbors"] == 12
+    assert resolve_cch_settings(points).parameters()["neighbors"] == "all"
+    for bad, error, match in [(0, ValueError, "got 0"), (-2, ValueError, "got -2"), (1.5, TypeError, "got 1.5"),
+                              ("most", ValueError, "got 'most'")]:  # fmt: skip
+        with pytest.raises(error, match=f"neighbors must be 'auto', 'all' or an integer >= 1; {match}"):
+            resolve_cch_settings(points, neighbors=bad)
+    with pytest.raises(ValueError, match="neighbors applies to the regional CCH"):
+        resolve_cch_settings(points, neighbors=10, spread=None)
+    with pytest.raises(ValueError, match="seed must lie in"):
+        resolve_cch_settings(points, neighbors=10, seed=-1)
+
+
+def test_the_pair_budget_counts_the_sampled_reads_and_names_the_way_out(cloud, monkeypatch):
+    points, _ = cloud  # 1500 points: a radius of 1 puts every point in every ball
+    monkeypatch.setenv("CCHSAL_MAX_PAIRS", "1e5")
+    with pytest.raises(ValueError, match=r"^radius 1 .*or sample the balls with neighbors"):
+        resolve_cch_settings(points, radius=1.0)
+    with pytest.raises(ValueError, match=r"^radius 1 .*give a smaller radius, or set"):
+        resolve_cch_settings(points, radius=1.0, spread=None)  # the paper's CCH has no way out but the radius
+    # at most 60 neighbors per ball: 1500 x 61 < 1e5 pairs
+    assert resolve_cch_settings(points, radius=1.0, neighbors=60).neighbors == 60
+    with pytest.raises(ValueError, match=r"at most 200 neighbors read per ball.*more than the limit"):
+        resolve_cch_settings(points, radius=1.0, neighbors=200)

@@ -24,7 +24,7 @@ Definition (``neighbors = M``, ``seed``)
 3. **The sample.** ``A(i) = B(i) ∩ V_{L_i} - {i}``, each member standing for ``2^{L_i}``
    points of the ball; the center itself is always in its ball, at weight 1 (it is in
    its own ball with probability 1).
-4. **Histogram (eq. 1)** on the CCH ball ``|p_j - p_i| <= r`` with ``m = ceil(M / 2)``:
+4. **Histogram (eq. 1)** on the CCH ball ``|p_j - p_i| <= r`` with ``m = ceil(M / 4)``:
    ``U[m', n'] = sum_i ([b_i = m' = n'] + 2^{L_i} #{j in A(i) : b_i = m', b_j = n'})`` (a
    Horvitz-Thompson estimate of H, in integers), then ``H~ = U + U^T`` (both orders of a
    pair estimate the same count) and ``P = H~ / sum H~``.
@@ -36,13 +36,14 @@ Definition (``neighbors = M``, ``seed``)
    S0_j) / (1 + 2^{L'_i} sum_{j in A'(i)} w_ij)``, ``w_ij = exp(-|p_i - p_j|^2 / (2 sigma^2))``.
 
 So a ball reads at most ``M`` neighbors besides its center (the histogram and the
-information at most ``M / 2``): the spread is the step whose output varies least from
+information at most ``M / 4``): the spread is the step whose output varies least from
 point to point, so its sampling noise weighs most in the result (docs/neighbors.md:
-``(M/2, M)`` agrees with the exact result nearly as well as ``(M, M)`` at 3/4 of the reads).
+at 1M points, ``(M/4, M) = (256, 1024)`` agrees with the exact result better than
+``(512, 512)`` would at the same reads; the histogram and the information gain little beyond 256).
 The sums are the fixed-point integer sums of the exact walks (each term rounded once, then
 times ``2^{L_i}``, a shift), so they do not depend on the order of the terms: the result is
 the same bit for bit whatever the number of threads and on any tile whose halo holds every
-center's ball. ``M / 2`` at least the largest ball (every ``L_i = 0``) reads every pair, and
+center's ball. ``M / 4`` at least the largest ball (every ``L_i = 0``) reads every pair, and
 the estimate is the exact regional CCH up to the rounding of ``W`` (``U + U^T = 2H``).
 
 Why this design. The sample cannot be drawn by enumerating the ball and keeping a hashed
@@ -56,14 +57,25 @@ for every ball, not on average.
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
+
+from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points
 from cchsal.neighbors import build_grid, check_radius
+from cchsal.smooth import SMOOTH_CUTOFF, fixed_point_bits
+from cchsal.walk import CHUNK, Grid, ball_chunks, chunk_buffers, inside_chunk, weights_chunk
 
-__all__ = ["LEVEL_ROW_RADII", "LevelStack", "MAX_LEVEL", "build_levels", "check_neighbors", "check_seed", "count_bound", "level_sizes", "point_hashes", "point_levels", "top_level"]
+__all__ = [
+    "AUTO_NEIGHBORS", "LEVEL_ROW_RADII", "LevelStack", "MAX_LEVEL", "SampledBalls", "Stack", "build_levels",
+    "check_neighbors", "check_seed", "count_bound", "information_neighbors", "level_sizes", "point_hashes",
+    "point_levels", "resolve_neighbors", "top_level",
+]
 
 #: Deepest level: the leading zeros of 32 hash bits.
 MAX_LEVEL = 32
@@ -354,3 +366,401 @@ def build_levels(points, levels, radius, top: int) -> LevelStack:
         origin_y=grid.origin_y, origin_z=grid.origin_z, cell=grid.cell, ny=grid.ny, nz=grid.nz,
         max_ranges=grid.max_ranges(),
     )  # fmt: skip
+
+
+# --------------------------------------------------------------------------- the sampled regional CCH
+
+#: ``neighbors="auto"``: the spread reads at most this many neighbors per ball, the histogram
+#: and the information a quarter as many (docs/neighbors.md: Pearson r 0.9967 and 91.5 % of
+#: the exact top 10 % on a 1M-point bunny cloud).
+AUTO_NEIGHBORS = 1024
+
+
+def information_neighbors(neighbors: int) -> int:
+    """The histogram's and the information's bound for ``neighbors = M``: ``ceil(M / 4)``."""
+    return (int(neighbors) + 3) // 4
+
+
+def resolve_neighbors(neighbors):
+    """``neighbors`` as the bound M of a sampled run, or None for every pair (``"all"``).
+
+    Raises
+    ------
+    ValueError, TypeError
+        As :func:`check_neighbors`.
+    """
+    neighbors = check_neighbors(neighbors)
+    if neighbors == "all":
+        return None
+    return AUTO_NEIGHBORS if neighbors == "auto" else neighbors
+
+
+class Stack(NamedTuple):
+    """What the kernels read of a :class:`LevelStack`, as one argument (numba types it by its fields)."""
+
+    xs: np.ndarray
+    ys: np.ndarray
+    zs: np.ndarray
+    levels: np.ndarray
+    row_keys: np.ndarray
+    row_start: np.ndarray
+    dense_rows: np.ndarray
+    key_start: np.ndarray
+    row_start_start: np.ndarray
+    dense_start: np.ndarray
+    origin_y: float
+    origin_z: float
+    cell: float
+    ny: int
+    nz: int
+
+
+@njit(cache=True, inline="always")
+def _level_grid(stack, level):
+    # level ``level``'s grid as a cchsal.walk.Grid: views of the stacked arrays
+    return Grid(
+        stack.xs, stack.ys, stack.zs,
+        stack.row_keys[stack.key_start[level]:stack.key_start[level + 1]],
+        stack.row_start[stack.row_start_start[level]:stack.row_start_start[level + 1]],
+        stack.dense_rows[stack.dense_start[level]:stack.dense_start[level + 1]],
+        stack.origin_y, stack.origin_z, stack.cell, stack.ny, stack.nz,
+    )  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _count_levels(stack, level, px, py, pz, radius, r2, counts, limit, lo, hi, inside):
+    # counts[l] += the points of level l >= ``level`` in the ball (the center too), walking
+    # level ``level``'s grid; stops early, returning True, once more than ``limit`` are found
+    grid = _level_grid(stack, level)
+    n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi)
+    found = 0
+    for t in range(n_chunks):
+        m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
+        lv = stack.levels[lo[t]:hi[t]]
+        for q in range(m):
+            e = inside[q]
+            counts[lv[q]] += e
+            found += e
+        if found > limit:
+            return True
+    return False
+
+
+@njit(cache=True, inline="always")
+def _at_least(counts, level, own):
+    # |B(i) ∩ V_level - {i}| from the per-level counts of a walk at a level <= ``level``
+    total = 0
+    for l in range(level, counts.shape[0]):
+        total += counts[l]
+    return total - (1 if own >= level else 0)
+
+
+@njit(cache=True, nogil=True)
+def _levels_kernel(start, stop, out_a, out_b, cx, cy, cz, own, radius, m_a, m_b, stack, capacity):
+    # Each center's level for the bounds m_b >= m_a (step 2 of the definition): the smallest
+    # L with |B ∩ V_L - {i}| <= m. The search starts one level below the previous center's
+    # (its neighbor in the grid order: about 2 m_b points in the ball), so one walk mostly
+    # settles both; the result does not depend on where it starts.
+    r2 = radius * radius
+    lo, hi, inside = chunk_buffers(capacity, np.int64)
+    counts = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
+    finer = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
+    top = stack.key_start.shape[0] - 2
+    guess = top
+    for c in range(start, stop):
+        px, py, pz, o = cx[c], cy[c], cz[c], own[c]
+        s = guess - 1 if guess > 0 else 0
+        counts[:] = 0
+        _count_levels(stack, s, px, py, pz, radius, r2, counts, np.int64(1) << 62, lo, hi, inside)
+        while True:
+            if _at_least(counts, s, o) > m_b:
+                level = s + 1
+                while _at_least(counts, level, o) > m_b:
+                    level += 1
+                break
+            if s == 0:
+                level = 0
+                break
+            # the level below holds more than m_b (besides the center): s is the level
+            finer[:] = 0
+            if _count_levels(stack, s - 1, px, py, pz, radius, r2, finer, m_b + (1 if o >= s - 1 else 0), lo, hi, inside):
+                level = s
+                break
+            s -= 1
+            counts[:] = finer
+        out_b[c] = level
+        # m_a <= m_b: its level is at least ``level``, and counts holds a whole walk at s <= level
+        while _at_least(counts, level, o) > m_a:
+            level += 1
+        out_a[c] = level
+        guess = out_b[c]
+    return 0
+
+
+@njit(cache=True, nogil=True)
+def _walk_kernel(
+    start, stop, hist, mode, num, den, cx, cy, cz, own, levels, own_bins, stacked_bins, table, scaled, own_scaled,
+    neg_inv2, weight_scale, polynomial, radius, stack, capacity,
+):
+    # One center at a time over its level's share of the ball (steps 4-6), the center left
+    # out of the walk and added at weight 1; every sum an integer, times 2^L (a shift):
+    # mode 0, the histogram's row hist[b_i] (this worker's own); mode 1, the fixed-point
+    # table's sum and the count (information); mode 2, the fixed-point Gaussian sums
+    # (spread). Integer sums, so the result does not depend on the tasks or threads.
+    r2 = radius * radius
+    lo, hi, inside = chunk_buffers(capacity, np.int64)
+    weights = np.empty(CHUNK, dtype=np.float64)
+    own_den = np.int64(np.rint(weight_scale))
+    for c in range(start, stop):
+        px, py, pz = cx[c], cy[c], cz[c]
+        level = levels[c]
+        self_in = own[c] >= level  # the center is a point of its level: walked, then taken out
+        grid = _level_grid(stack, level)
+        n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi)
+        if mode == 0:
+            b_i = own_bins[c]
+            row = hist[b_i]
+            step = np.int64(1) << level
+            for t in range(n_chunks):
+                m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
+                b = stacked_bins[lo[t]:hi[t]]
+                for q in range(m):
+                    row[np.uint32(b[q])] += inside[q] * step
+            if self_in:
+                row[b_i] -= step
+            row[b_i] += 1
+        elif mode == 1:
+            b_i = own_bins[c]
+            row = table[b_i]
+            total = 0
+            count = 0
+            for t in range(n_chunks):
+                m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
+                b = stacked_bins[lo[t]:hi[t]]
+                for q in range(m):
+                    e = inside[q]
+                    total += row[np.uint32(b[q])] * e
+                    count += e
+            if self_in:
+                total -= row[b_i]
+                count -= 1
+            num[c] = row[b_i] + (total << level)
+            den[c] = 1 + (count << level)
+        else:
+            a = 0
+            d = 0
+            for t in range(n_chunks):
+                m = weights_chunk(grid, lo[t], hi[t], px, py, pz, r2, neg_inv2, polynomial, weights)
+                v = scaled[lo[t]:hi[t]]
+                for q in range(m):
+                    w = weights[q]
+                    a += np.int64(np.rint(w * v[q]))
+                    d += np.int64(np.rint(w * weight_scale))
+            if self_in:  # the center's own terms, at weight 1 (d2 = 0)
+                a -= np.int64(np.rint(own_scaled[c]))
+                d -= own_den
+            num[c] = a << level
+            den[c] = d << level
+    return 0
+
+
+class SampledBalls:
+    """The sampled balls of some centers among a set of points: the levels, the grids, each ball's level.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+        The points (a whole cloud, or a tile and its halo).
+    index : (n,) int
+        Their positions in the whole cloud (the levels' draw).
+    radius : float
+        The CCH ball's radius r.
+    spread_radius : float
+        The spread's ball radius ``2 sigma`` (0: no spread step).
+    neighbors : int
+        M: the spread's sample holds at most M neighbors, the histogram's and the
+        information's at most ``ceil(M / 4)``.
+    sizes : (33,) int
+        :func:`level_sizes` of the *whole* cloud: the fixed point and the coarsest level
+        are the whole cloud's, so that every tile rounds alike.
+    centers : (c,) int, optional
+        Rows of ``points`` whose balls are sampled (default every row).
+    seed : int
+    levels : ((c,) int, (c,) int), optional
+        The centers' levels and spread levels (in the order of ``centers``) from an earlier
+        :class:`SampledBalls` of the same points: the level walks are skipped.
+
+    Attributes
+    ----------
+    stack : LevelStack
+    levels : (c,) int64
+        Each center's level for the CCH ball and ``ceil(M / 4)``.
+    spread_levels : (c,) int64
+        Each center's level for the spread's ball and M (empty without a spread step).
+    """
+
+    def __init__(self, points, index, radius, spread_radius, neighbors, sizes, *, centers=None, seed: int = 0,
+                 levels=None):
+
+        self.points = as_points(points)
+        n = len(self.points)
+        self.index = np.asarray(index, dtype=np.int64)
+        self.neighbors = int(neighbors)
+        self.half = information_neighbors(neighbors)
+        self.sizes = np.asarray(sizes, dtype=np.int64)
+        self.radius = float(radius)
+        self.spread_radius = float(spread_radius)
+        self.centers = np.arange(n, dtype=np.int64) if centers is None else np.asarray(centers, dtype=np.int64)
+        self.point_levels = point_levels(self.index, seed).astype(np.int64)
+        top = top_level(self.sizes, self.half)
+        self.stack = build_levels(self.points, self.point_levels, max(self.radius, self.spread_radius), top)
+        # the centers in the stack's row order (neighbors in that order share rows and levels)
+        rank = np.empty(n, dtype=np.int64)
+        level0 = self.stack.rows[: self.stack.point_start[1]]
+        rank[level0] = np.arange(n, dtype=np.int64)
+        self._perm = np.argsort(rank[self.centers], kind="stable")
+        self.order = self.centers[self._perm]
+        c = len(self.order)
+        self.levels = np.empty(c, dtype=np.int64)
+        self.spread_levels = np.empty(c if spread_radius > 0.0 else 0, dtype=np.int64)
+        centers_xyz = tuple(np.ascontiguousarray(self.points[self.order, axis]) for axis in range(3))
+        own = self.point_levels[self.order]
+        self._centers_xyz = centers_xyz
+        self._own = own
+        if levels is not None:
+            self.levels[:] = np.asarray(levels[0])[self._perm]
+            self.spread_levels[:] = np.asarray(levels[1])[self._perm] if len(self.spread_levels) else 0
+            return
+        shared = spread_radius == radius
+        bounds, workers = task_bounds(c)
+        run_tasks(_levels_kernel, bounds, workers, (
+            self.levels, self.spread_levels if shared else self.levels, *centers_xyz, own, self.radius,
+            self.half, self.neighbors if shared else self.half, self._kernel_stack(), self._capacity(),
+        ))  # fmt: skip
+        if spread_radius > 0.0 and not shared:
+            run_tasks(_levels_kernel, bounds, workers, (
+                self.spread_levels, self.spread_levels, *centers_xyz, own, self.spread_radius, self.neighbors,
+                self.neighbors, self._kernel_stack(), self._capacity(),
+            ))  # fmt: skip
+
+    def levels_in_center_order(self) -> np.ndarray:
+        """The centers' levels (CCH ball), in the order of ``centers``."""
+        return self._in_center_order(self.levels)
+
+    def spread_levels_in_center_order(self) -> np.ndarray:
+        """The centers' spread levels, in the order of ``centers`` (empty without a spread step)."""
+        return self._in_center_order(self.spread_levels) if len(self.spread_levels) else self.spread_levels
+
+    def _capacity(self) -> int:
+        # chunk buffers of a walk on any level: its ranges, cut into chunks of CHUNK
+        return int(self.stack.max_ranges + self.stack.point_start[1] // CHUNK + 1)
+
+    def _kernel_stack(self):
+        s = self.stack
+        return Stack(s.xs, s.ys, s.zs, s.levels, s.row_keys, s.row_start, s.dense_rows, s.key_start,
+                     s.row_start_start, s.dense_start, s.origin_y, s.origin_z, s.cell, s.ny, s.nz)  # fmt: skip
+
+    def _in_center_order(self, values):
+        # values[t] belongs to self.order[t] = self.centers[self._perm[t]]
+        out = np.empty(len(self.order), dtype=values.dtype)
+        out[self._perm] = values
+        return out
+
+    def histogram(self, point_bins, bins: int) -> np.ndarray:
+        """``U`` of step 4 over the centers (add ``U + U^T`` up over disjoint centers for H~).
+
+        Parameters
+        ----------
+        point_bins : (n,) int
+            The bin of every point, in ``[0, bins)``.
+        bins : int
+
+        Returns
+        -------
+        (bins, bins) int64
+        """
+
+        point_bins = np.asarray(point_bins, dtype=np.int64)
+        stacked = np.ascontiguousarray(point_bins[self.stack.rows], dtype=np.int32)
+        own_bins = np.ascontiguousarray(point_bins[self.order], dtype=np.int32)
+        bounds, workers = task_bounds(len(self.order))
+        partial = np.zeros((workers, bins, bins), dtype=np.int64)
+        nothing_f = np.zeros(0)
+        nothing_i = np.zeros(0, dtype=np.int64)
+        run_tasks(_walk_kernel, bounds, workers, (
+            0, nothing_i, nothing_i, *self._centers_xyz, self._own, self.levels, own_bins, stacked,
+            np.zeros((1, 1), dtype=np.int64), nothing_f, nothing_f, 0.0, 0.0, False, self.radius, self._kernel_stack(),
+            self._capacity(),
+        ), per_worker=(partial,))  # fmt: skip
+        return partial.sum(axis=0)
+
+    def information(self, point_bins, table) -> np.ndarray:
+        """``S0`` of step 5 at the centers (in the order of ``centers``).
+
+        Parameters
+        ----------
+        point_bins : (n,) int
+        table : (k, k) float
+            ``W = -log P`` of the whole cloud's ``H~`` (:func:`cchsal.regional.pair_information`).
+
+        Returns
+        -------
+        (c,) float64
+        """
+
+        table = np.ascontiguousarray(table, dtype=np.float64)
+        bits = fixed_point_bits(float(np.abs(table).max()), count_bound(self.sizes, self.half))
+        fixed = np.rint(np.ldexp(table, bits)).astype(np.int64)
+        point_bins = np.asarray(point_bins, dtype=np.int64)
+        stacked = np.ascontiguousarray(point_bins[self.stack.rows], dtype=np.int32)
+        own_bins = np.ascontiguousarray(point_bins[self.order], dtype=np.int32)
+        c = len(self.order)
+        num = np.empty(c, dtype=np.int64)
+        den = np.empty(c, dtype=np.int64)
+        bounds, workers = task_bounds(c)
+        run_tasks(_walk_kernel, bounds, workers, (
+            1, num, den, *self._centers_xyz, self._own, self.levels, own_bins, stacked, fixed, np.zeros(0),
+            np.zeros(0), 0.0, 0.0, False, self.radius, self._kernel_stack(), self._capacity(),
+        ), per_worker=(np.zeros((workers, 1, 1), dtype=np.int64),))  # fmt: skip
+        return self._in_center_order(np.ldexp(num.astype(np.float64), -bits) / den)
+
+    def spread(self, values, sigma, value_bound=None) -> np.ndarray:
+        """``G`` of step 6 at the centers (in the order of ``centers``).
+
+        Parameters
+        ----------
+        values : (n,) float
+            ``S0`` of every point.
+        sigma : float
+            The Gaussian's sigma; the ball is ``spread_radius``.
+        value_bound : float, optional
+            Bound of ``|values|`` over the whole cloud (the fixed point); default theirs.
+
+        Returns
+        -------
+        (c,) float64
+        """
+
+        values = np.asarray(values, dtype=np.float64)
+        bound = count_bound(self.sizes, self.neighbors)
+        value_bits = fixed_point_bits(float(np.abs(values).max()) if value_bound is None else value_bound, bound)
+        weight_bits = fixed_point_bits(1.0, bound)
+        sigma = float(sigma)
+        neg_inv2 = -0.5 / (sigma * sigma) if sigma * sigma > 0.0 else -np.inf
+        polynomial = bool(self.spread_radius <= SMOOTH_CUTOFF * sigma and np.isfinite(neg_inv2))
+        scaled = np.ascontiguousarray(np.ldexp(values[self.stack.rows], value_bits))
+        own_scaled = np.ascontiguousarray(np.ldexp(values[self.order], value_bits))
+        c = len(self.order)
+        num = np.empty(c, dtype=np.int64)
+        den = np.empty(c, dtype=np.int64)
+        bounds, workers = task_bounds(c)
+        nothing = np.zeros(0, dtype=np.int32)
+        run_tasks(_walk_kernel, bounds, workers, (
+            2, num, den, *self._centers_xyz, self._own, self.spread_levels, nothing, nothing,
+            np.zeros((1, 1), dtype=np.int64), scaled, own_scaled, neg_inv2, math.ldexp(1.0, weight_bits), polynomial,
+            self.spread_radius, self._kernel_stack(), self._capacity(),
+        ), per_worker=(np.zeros((workers, 1, 1), dtype=np.int64),))  # fmt: skip
+        own = values[self.order]
+        out = (own + np.ldexp(num.astype(np.float64), -value_bits)) / (1.0 + np.ldexp(den.astype(np.float64), -weight_bits))
+        return self._in_center_order(out)
+

@@ -67,12 +67,13 @@ from cchsal.baselines import cluster_saliency, spectral_saliency, surface_variat
 from cchsal.baselines.cluster import DEFAULT_NEIGHBORS, default_clusters
 from cchsal.baselines.spectral import DEFAULT_EIGENVALUES, DEFAULT_TARGET_VERTICES
 from cchsal.baselines.surface_variation import default_scales
+
 from cchsal.cch import cch_paper_saliency
 from cchsal.curvature import GAUSSIAN_METHODS as GAUSSIAN_ESTIMATORS, MEAN_METHODS as MEAN_ESTIMATORS, curvature_values
 from cchsal.defaults import CLIP_PERCENTILES, DEFAULT_QUANTIZATION, LEE_SCALES, SPREAD_FRACTION
 from cchsal.lee import lee_default_eps, lee_saliency
 from cchsal.neighbors import check_pairs
-from cchsal.regional import regional_cch_saliency
+from cchsal.regional import regional_cch_saliency, sampled_regional_cch_saliency
 from cchsal.settings import CCHSettings, EqualPointsError, cch_radius, check_cch_options, settings_or_options  # noqa: F401 - cch_radius is public here too
 
 
@@ -197,6 +198,7 @@ def cch_method(
     quantization: str = DEFAULT_QUANTIZATION,
     clip_percentiles=CLIP_PERCENTILES,
     spread: float = SPREAD_FRACTION,
+    neighbors="auto",
     settings: CCHSettings | None = None,
 ) -> SaliencyResult:
     """Regional CCH saliency of Gaussian curvature, cchsal's default: ``"cch"``.
@@ -215,13 +217,20 @@ def cch_method(
     spread : float
         Gaussian spread as a fraction of the radius; default 0.5
         (:data:`cchsal.defaults.SPREAD_FRACTION`); 0 turns it off.
+    neighbors : "auto", int or "all"
+        Sampled balls (:mod:`cchsal.ball_sampling`, docs/neighbors.md): the spread reads at
+        most this many neighbors per ball, the histogram and the information a quarter as many,
+        drawn reproducibly, so that the cost grows with the points and not with the balls.
+        ``"auto"`` (the default): :data:`cchsal.ball_sampling.AUTO_NEIGHBORS`; ``"all"``
+        reads every pair: the exact regional CCH (:func:`cchsal.regional.regional_cch_saliency`).
+        A value at least four times the largest ball is the exact result too (to 1e-12).
     settings : CCHSettings, optional
         All of the above at once (:func:`cchsal.settings.resolve_cch_settings`).
 
     Returns
     -------
     SaliencyResult
-        ``parameters``: ``radius``, ``bins``, ``quantization``, ``spread``.
+        ``parameters``: ``radius``, ``bins``, ``quantization``, ``spread``, ``neighbors``.
 
     Raises
     ------
@@ -230,11 +239,15 @@ def cch_method(
         ``spread < 0``; anything :func:`cchsal.cch.cch_histogram` refuses.
     """
     options = dict(radius=radius, radius_fraction=radius_fraction, bins=bins, quantization=quantization,
-                   clip_percentiles=clip_percentiles, spread=spread)  # fmt: skip
+                   clip_percentiles=clip_percentiles, spread=spread, neighbors=neighbors)  # fmt: skip
     settings, values, curvature_method, seconds = _cch_inputs(points, faces, curvature, settings, options)
     timings = {"curvature": seconds}
     t0 = time.perf_counter()
-    s = regional_cch_saliency(points, values, settings=settings)
+    if settings.neighbors is None:
+        s = regional_cch_saliency(points, values, settings=settings)
+    else:
+        s = sampled_regional_cch_saliency(points, values, settings=settings, neighbors=settings.neighbors,
+                                          seed=settings.seed)  # fmt: skip
     timings["saliency"] = time.perf_counter() - t0
     parameters = settings.parameters()
     return SaliencyResult(s, values, "cch", curvature_method, parameters, timings)

@@ -170,7 +170,45 @@ _ESTIMATE_NEIGHBORS = 4000
 MAX_PAIRS_VARIABLE = "CCHSAL_MAX_PAIRS"
 
 
-def estimate_pairs(points, radius, *, n_total: int | None = None) -> float:
+def estimate_ball_sizes(points, radius, *, n_total: int | None = None) -> np.ndarray:
+    """Estimated number of points in the closed ball of ``radius`` (the center included) of sampled centers.
+
+    The sample of :func:`estimate_pairs`: every point when there are at most 4000, else 1000
+    random centers (deterministic), each counted against 4000 random points and scaled to
+    the cloud (``n_total`` points when ``points`` is a sample of them).
+
+    Returns
+    -------
+    (c,) float64
+        One estimate per sampled center; their mean times ``n`` is :func:`estimate_pairs`.
+
+    Raises
+    ------
+    ValueError, TypeError
+        As :func:`estimate_pairs`.
+    """
+    points = as_points(points)
+    radius = check_radius(radius)
+    m = len(points)
+    n = m if n_total is None else positive_int(n_total, "n_total")
+    if m <= _ESTIMATE_NEIGHBORS:
+        centers = neighbors = points
+    else:
+        rng = np.random.default_rng(0)
+        centers = points[rng.choice(m, _ESTIMATE_CENTERS, replace=False)]
+        neighbors = points[rng.choice(m, _ESTIMATE_NEIGHBORS, replace=False)]
+    r2 = radius * radius
+    hits = np.empty(len(centers), dtype=np.int64)
+    for start in range(0, len(centers), 250):
+        block = centers[start : start + 250]
+        d2 = np.zeros((len(block), len(neighbors)))
+        for axis in range(3):
+            d2 += np.subtract.outer(block[:, axis], neighbors[:, axis]) ** 2
+        hits[start : start + len(block)] = np.count_nonzero(d2 <= r2, axis=1)
+    return hits * (n / len(neighbors))
+
+
+def estimate_pairs(points, radius, *, n_total: int | None = None, neighbors: int | None = None) -> float:
     """Estimated number of ordered pairs ``(i, j)`` with ``|p_i - p_j| <= radius``, i = j included.
 
     What one pass over every ball (a histogram, a co-occurrence sum, a Gaussian filter, a
@@ -187,6 +225,10 @@ def estimate_pairs(points, radius, *, n_total: int | None = None) -> float:
         > 0.
     n_total : int, optional
         The size of the whole cloud ``points`` is a sample of (the tiled engine's scan).
+    neighbors : int, optional
+        A pass that reads at most this many neighbors of each ball besides its center
+        (sampled balls, :mod:`cchsal.ball_sampling`): the pairs it reads, an upper bound,
+        ``n x mean(min(|B|, neighbors + 1))``.
 
     Returns
     -------
@@ -197,25 +239,11 @@ def estimate_pairs(points, radius, *, n_total: int | None = None) -> float:
     ValueError, TypeError
         Points not (m, 3) finite numbers, a radius that :func:`check_radius` refuses.
     """
-    points = as_points(points)
-    radius = check_radius(radius)
-    m = len(points)
-    n = m if n_total is None else positive_int(n_total, "n_total")
-    if m <= _ESTIMATE_NEIGHBORS:
-        centers = neighbors = points
-    else:
-        rng = np.random.default_rng(0)
-        centers = points[rng.choice(m, _ESTIMATE_CENTERS, replace=False)]
-        neighbors = points[rng.choice(m, _ESTIMATE_NEIGHBORS, replace=False)]
-    r2 = radius * radius
-    hits = 0
-    for start in range(0, len(centers), 250):
-        block = centers[start : start + 250]
-        d2 = np.zeros((len(block), len(neighbors)))
-        for axis in range(3):
-            d2 += np.subtract.outer(block[:, axis], neighbors[:, axis]) ** 2
-        hits += int(np.count_nonzero(d2 <= r2))
-    return hits * (n / len(centers)) * (n / len(neighbors))
+    sizes = estimate_ball_sizes(points, radius, n_total=n_total)
+    n = len(as_points(points)) if n_total is None else positive_int(n_total, "n_total")
+    if neighbors is not None:
+        sizes = np.minimum(sizes, positive_int(neighbors, "neighbors") + 1.0)
+    return float(sizes.sum()) * (n / len(sizes))
 
 
 def max_pairs() -> float:
@@ -257,7 +285,10 @@ def _duration(seconds: float) -> str:
     return f"about {seconds / 3600.0:,.1f} h"
 
 
-def check_pairs(points, radius, name: str = "radius", *, n_total: int | None = None, label: str | None = None) -> None:
+def check_pairs(
+    points, radius, name: str = "radius", *, n_total: int | None = None, label: str | None = None,
+    neighbors: int | None = None, way_out: str | None = None,
+) -> None:
     """Refuse a ball radius whose passes would visit more than :func:`max_pairs` pairs.
 
     Called before the slow work: a radius far beyond the point spacing (``--radius-frac
@@ -276,6 +307,11 @@ def check_pairs(points, radius, name: str = "radius", *, n_total: int | None = N
         As in :func:`estimate_pairs`.
     label : str, optional
         How the radius came about, e.g. ``"spread 8 (a ball of 2 x 8 x r = 5.5)"``.
+    neighbors : int, optional
+        The passes read at most this many neighbors per ball (sampled balls): the
+        estimate is of the pairs they read (:func:`estimate_pairs`).
+    way_out : str, optional
+        Another way out the message offers, e.g. ``"sample the balls (neighbors=256)"``.
 
     Raises
     ------
@@ -287,19 +323,21 @@ def check_pairs(points, radius, name: str = "radius", *, n_total: int | None = N
     points = as_points(points)
     n = len(points) if n_total is None else positive_int(n_total, "n_total")
     limit = max_pairs()
-    if float(n) * n <= limit:
+    if float(n) * (n if neighbors is None else min(n, neighbors + 1)) <= limit:
         return
-    estimate = estimate_pairs(points, radius, n_total=n_total)
+    estimate = estimate_pairs(points, radius, n_total=n_total, neighbors=neighbors)
     if estimate <= limit:
         return
     lo, hi = points.min(axis=0), points.max(axis=0)
     diagonal = float(np.linalg.norm(hi - lo))
     relative = f" ({radius / diagonal:.3g} x the bounding-box diagonal)" if diagonal > 0 else ""
     label = f"{name} {radius:.4g}{relative}" if label is None else label
+    sampled = "" if neighbors is None else f" (at most {neighbors:,} neighbors read per ball)"
+    other = "" if way_out is None else f", {way_out}"
     raise ValueError(
-        f"{label} puts about {estimate:.2g} neighbor pairs in the balls of {n:,} points "
+        f"{label} puts about {estimate:.2g} neighbor pairs in the balls of {n:,} points{sampled} "
         f"({estimate / n:,.0f} per point), more than the limit of {limit:.2g}: a pass over them would "
-        f"take {_duration(estimate / _PAIRS_PER_SECOND)} at {_PAIRS_PER_SECOND:.0g} pairs/s; give a smaller {name}, or set "
+        f"take {_duration(estimate / _PAIRS_PER_SECOND)} at {_PAIRS_PER_SECOND:.0g} pairs/s; give a smaller {name}{other}, or set "
         f"{MAX_PAIRS_VARIABLE}={estimate:.2g} to run it anyway"
     )
 

@@ -46,6 +46,7 @@ def _large_cloud(points) -> np.ndarray:
 
 def _default_work(cow):
     yield "saliency, mesh (cch, cch-paper)", lambda: [saliency(cow, method=m) for m in ("cch", "cch-paper")]
+    yield "saliency, mesh (cch --neighbors all)", lambda: saliency(cow, neighbors="all")
     yield "saliency, point cloud (cch, cch-paper)", lambda: [
         saliency(cow.points, method=m) for m in ("cch", "cch-paper")
     ]

@@ -46,6 +46,7 @@ from numba import njit
 
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values
+from cchsal.ball_sampling import AUTO_NEIGHBORS, MAX_LEVEL, SampledBalls, check_neighbors, check_seed, point_levels
 from cchsal.cch import quantize, self_histogram
 from cchsal.defaults import CLIP_PERCENTILES, SPREAD_FRACTION
 from cchsal.neighbors import RadiusGrid, build_grid, check_radius
@@ -53,7 +54,7 @@ from cchsal.settings import CCHSettings, settings_or_options
 from cchsal.smooth import center_positions, count_bound_of, fixed_point_bits, gaussian_smooth
 from cchsal.walk import ball_chunks, chunk_buffers, forward_chunks, inside_chunk, point
 
-__all__ = ["cooccurrence_sum", "pair_information", "regional_cch_saliency"]
+__all__ = ["cooccurrence_sum", "pair_information", "regional_cch_saliency", "sampled_regional_cch_saliency"]
 
 
 @njit(cache=True, nogil=True)
@@ -345,3 +346,50 @@ def regional_cch_saliency(points, curvature, *, radius=None, bins=None, quantiza
         return information
     spread_grid = grid if settings.spread_radius <= radius else None
     return gaussian_smooth(points, information, settings.sigma, grid=spread_grid)
+
+
+def sampled_regional_cch_saliency(points, curvature, *, settings, neighbors: int = AUTO_NEIGHBORS, seed: int = 0):
+    """The regional CCH saliency on sampled balls (the module's definition, ``neighbors = M``).
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    curvature : (n,) float
+    settings : cchsal.settings.CCHSettings
+        Radius, bins, quantization and spread (:func:`cchsal.settings.resolve_cch_settings`).
+    neighbors : int
+        M, >= 1: the spread reads at most M neighbors per ball, the histogram and the
+        information at most ``ceil(M / 4)``.
+    seed : int
+        The levels' draw.
+
+    Returns
+    -------
+    (n,) float64
+        In input order, non-negative; the same bits whatever the number of threads, and as
+        :func:`cchsal.tiling.tiled_cch` with the same ``neighbors`` and ``seed``.
+
+    Raises
+    ------
+    ValueError, TypeError
+        Bad shapes or values, ``neighbors < 1``, a bad ``seed``.
+    """
+    points = as_points(points)
+    n = len(points)
+    curvature = as_values(curvature, n, "curvature")
+    neighbors = check_neighbors(neighbors)
+    if isinstance(neighbors, str):
+        raise ValueError(f"neighbors must be an integer >= 1 here; got {neighbors!r}")
+    seed = check_seed(seed)
+    if settings.spread is None:
+        raise ValueError("settings.spread is None (the paper's CCH settings); the regional CCH needs a spread >= 0")
+    index = np.arange(n, dtype=np.int64)
+    sizes = np.bincount(point_levels(index, seed), minlength=MAX_LEVEL + 1)[::-1].cumsum()[::-1]
+    balls = SampledBalls(points, index, settings.radius, settings.spread_radius, neighbors, sizes, seed=seed)
+    point_bins = quantize(curvature, settings.bins, quantization=settings.quantization,
+                          clip_percentiles=settings.clip_percentiles)  # fmt: skip
+    u = balls.histogram(point_bins, settings.bins)
+    information = balls.information(point_bins, pair_information(u + u.T))
+    if settings.spread == 0.0:
+        return information
+    return balls.spread(information, settings.sigma)

@@ -16,7 +16,7 @@ bins and the budget are worked out in this module only.
 >>> settings.radius, settings.bins, settings.spread, settings.grid_radius
 (0.2, 862, 0.5, 0.2)
 >>> settings.parameters()
-{'radius': 0.2, 'bins': 862, 'quantization': 'uniform', 'spread': 0.5}
+{'radius': 0.2, 'bins': 862, 'quantization': 'uniform', 'spread': 0.5, 'neighbors': 'all'}
 """
 
 from __future__ import annotations
@@ -30,6 +30,7 @@ import numpy as np
 
 from cchsal._resources import check_allocation
 from cchsal._validate import MAX_COORDINATE, as_points, bbox_diagonal, one_of, percentile_pair, positive, positive_int
+from cchsal.ball_sampling import AUTO_NEIGHBORS, check_neighbors, check_seed, resolve_neighbors
 from cchsal.defaults import CLIP_PERCENTILES, DEFAULT_QUANTIZATION, RADIUS_FRACTION, SPREAD_FRACTION
 from cchsal.neighbors import check_pairs, check_radius
 from cchsal.smooth import SMOOTH_CUTOFF
@@ -95,7 +96,7 @@ def check_spread(spread) -> float:
 
 
 def check_cch_options(*, radius=None, radius_fraction=None, bins=None, quantization: str = DEFAULT_QUANTIZATION,
-                      clip_percentiles=CLIP_PERCENTILES, spread=None) -> None:  # fmt: skip
+                      clip_percentiles=CLIP_PERCENTILES, spread=None, neighbors=None) -> None:  # fmt: skip
     """The CCH options alone, checked before any data is read or any curvature computed.
 
     Raises
@@ -104,7 +105,8 @@ def check_cch_options(*, radius=None, radius_fraction=None, bins=None, quantizat
         Both ``radius`` and ``radius_fraction``; a radius or fraction that is not a finite
         number > 0; bins not an integer >= 1 (or too many for memory); an unknown
         quantization; clip percentiles not ``0 <= lo < hi <= 100`` (``"clipped"`` only);
-        ``spread`` not a finite number >= 0 (``None``: the method has no spread step).
+        ``spread`` not a finite number >= 0 (``None``: the method has no spread step);
+        ``neighbors`` not ``"auto"``, ``"all"`` or an integer >= 1 (``None``: not given).
     """
     if radius is not None and radius_fraction is not None:
         raise ValueError("give radius or radius_fraction, not both")
@@ -118,6 +120,8 @@ def check_cch_options(*, radius=None, radius_fraction=None, bins=None, quantizat
         percentile_pair(clip_percentiles)
     if spread is not None:
         check_spread(spread)
+    if neighbors is not None:
+        check_neighbors(neighbors)
 
 
 def cch_radius(points, *, radius=None, radius_fraction=None, diagonal: float | None = None) -> float:
@@ -180,9 +184,12 @@ class CCHSettings:
     radius_fraction : float or None
         The fraction of the bounding-box diagonal the radius came from; ``None`` when the
         radius was given in model units.
-
-    A sampled-neighbors option (issue 21) will be one more field here, resolved and
-    budget-checked in :func:`resolve_cch_settings` like the others.
+    neighbors : int or None
+        The regional CCH's sampled balls (:mod:`cchsal.ball_sampling`): the spread reads
+        at most this many neighbors per ball, the histogram and the information a quarter as
+        many; ``None`` reads every pair (the exact regional CCH, and the paper's CCH).
+    seed : int
+        The draw of the sampled balls.
     """
 
     radius: float
@@ -191,6 +198,8 @@ class CCHSettings:
     clip_percentiles: tuple = CLIP_PERCENTILES
     spread: float | None = None
     radius_fraction: float | None = None
+    neighbors: int | None = None
+    seed: int = 0
 
     @property
     def sigma(self) -> float:
@@ -212,6 +221,7 @@ class CCHSettings:
         out = {"radius": float(self.radius), "bins": int(self.bins), "quantization": self.quantization}
         if self.spread is not None:
             out["spread"] = float(self.spread)
+            out["neighbors"] = "all" if self.neighbors is None else int(self.neighbors)
         return out
 
 
@@ -226,6 +236,8 @@ def resolve_cch_settings(
     spread=SPREAD_FRACTION,
     n_points: int | None = None,
     diagonal: float | None = None,
+    neighbors="all",
+    seed: int = 0,
 ) -> CCHSettings:
     """The :class:`CCHSettings` of a CCH run on ``points``, every option checked and the pair budget passed.
 
@@ -247,6 +259,13 @@ def resolve_cch_settings(
         Points of the whole cloud when ``points`` is a sample; default ``m``.
     diagonal : float, optional
         Bounding-box diagonal of the whole cloud when ``points`` is a sample.
+    neighbors : "all", "auto" or int
+        The regional CCH's sampled balls: ``"all"`` reads every pair (exact), an integer M
+        at most M neighbors per ball (:mod:`cchsal.ball_sampling`), ``"auto"``
+        :data:`cchsal.ball_sampling.AUTO_NEIGHBORS`. The paper's CCH (``spread=None``)
+        reads every pair.
+    seed : int
+        The draw of the sampled balls, in ``[0, 2^64)``.
 
     Returns
     -------
@@ -256,34 +275,47 @@ def resolve_cch_settings(
     ------
     ValueError, TypeError
         What :func:`check_cch_options` and :func:`cch_radius` raise; a CCH ball or a spread
-        ball beyond the pair budget (:func:`cchsal.neighbors.check_pairs`).
+        ball beyond the pair budget (:func:`cchsal.neighbors.check_pairs`, with the pairs
+        the sampled balls read); ``neighbors`` not ``"all"``, ``"auto"`` or an integer >= 1,
+        or not ``"all"`` for the paper's CCH.
     """
+
     check_cch_options(radius=radius, radius_fraction=radius_fraction, bins=bins, quantization=quantization,
                       clip_percentiles=clip_percentiles, spread=spread)  # fmt: skip
     points = as_points(points)
     n = len(points) if n_points is None else positive_int(n_points, "n_points")
+    m = resolve_neighbors(neighbors)
+    seed = check_seed(seed)
+    if m is not None and spread is None:
+        raise ValueError(f"neighbors applies to the regional CCH (method 'cch') only; got neighbors={neighbors!r}")
     r = cch_radius(points, radius=radius, radius_fraction=radius_fraction, diagonal=diagonal)
     fraction = None
-    # the pair budget, before any pass: a radius far beyond the spacing is N^2 pairs
+    # the pair budget, before any pass: a radius far beyond the spacing is N^2 pairs; the
+    # regional CCH's way out is to sample the balls
+    way_out = None
+    if spread is not None and m is None:
+        way_out = f"or sample the balls with neighbors (e.g. 'auto': at most {AUTO_NEIGHBORS} neighbors read per ball)"
     if radius is not None:
-        check_pairs(points, r, "radius", n_total=n_points)
+        check_pairs(points, r, "radius", n_total=n_points, neighbors=m, way_out=way_out)
     else:
         fraction = RADIUS_FRACTION if radius_fraction is None else float(radius_fraction)
-        check_pairs(points, r, "radius_fraction", n_total=n_points, label=f"radius_fraction {fraction:g} (r = {r:.4g})")
+        check_pairs(points, r, "radius_fraction", n_total=n_points, label=f"radius_fraction {fraction:g} (r = {r:.4g})",
+                    neighbors=m, way_out=way_out)  # fmt: skip
     spread = None if spread is None else check_spread(spread)
     if spread is not None and SMOOTH_CUTOFF * spread > 1.0:
         ball = SMOOTH_CUTOFF * spread * r
-        check_pairs(points, ball, "spread", n_total=n_points,
+        check_pairs(points, ball, "spread", n_total=n_points, neighbors=m, way_out=way_out,
                     label=f"spread {spread:g} (its ball: {SMOOTH_CUTOFF:g} x spread x r = {ball:.4g})")  # fmt: skip
     clip = tuple(percentile_pair(clip_percentiles)) if quantization == "clipped" else tuple(CLIP_PERCENTILES)
     return CCHSettings(
         radius=float(r), bins=bins_for(n) if bins is None else int(bins), quantization=quantization,
-        clip_percentiles=clip, spread=spread, radius_fraction=fraction,
+        clip_percentiles=clip, spread=spread, radius_fraction=fraction, neighbors=m, seed=seed,
     )  # fmt: skip
 
 
 #: The options' defaults in :func:`resolve_cch_settings`: beside ``settings`` they count as not given.
-_DEFAULTS = {"quantization": DEFAULT_QUANTIZATION, "clip_percentiles": CLIP_PERCENTILES, "spread": SPREAD_FRACTION}
+_DEFAULTS = {"quantization": DEFAULT_QUANTIZATION, "clip_percentiles": CLIP_PERCENTILES, "spread": SPREAD_FRACTION,
+             "neighbors": "auto"}  # fmt: skip
 
 
 def _is_default(name, value) -> bool:

@@ -20,7 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from cchsal.errors import InputError
-from cchsal import cch, curvature, lee, regional, smooth
+from cchsal import ball_sampling, cch, curvature, lee, regional, smooth
+from cchsal.ball_sampling import AUTO_NEIGHBORS
 from cchsal.defaults import DEFAULT_METHOD, DEFAULT_QUANTIZATION, RADIUS_FRACTION, SPREAD_FRACTION
 from cchsal.io import MESH_SUFFIXES, WRITE_SUFFIXES, mesh_problems, read, write, write_scalar
 from cchsal.methods import METHODS, check_method_options, curvature_choices, get
@@ -270,16 +271,22 @@ def percent_or_fraction(text: str) -> float:
 
 def auto_or_int(auto):
     """An argparse type: ``"auto"`` -> ``auto``, else an integer >= 1."""
+    return words_or_int({"auto": auto})
+
+
+def words_or_int(words: dict):
+    """An argparse type: a key of ``words`` -> its value, else an integer >= 1."""
+    expected = ", ".join(repr(word) for word in words)
 
     def parse(text: str):
-        if text == "auto":
-            return auto
+        if text in words:
+            return words[text]
         try:
             value = int(text)
         except ValueError:
             value = 0
         if value < 1:
-            raise argparse.ArgumentTypeError(f"expected 'auto' or an integer >= 1; got {text!r}")
+            raise argparse.ArgumentTypeError(f"expected {expected} or an integer >= 1; got {text!r}")
         return value
 
     return parse
@@ -405,13 +412,24 @@ def add_saliency_options(p: argparse.ArgumentParser) -> None:
         help=f"regional CCH (--method cch): Gaussian spread sigma as a fraction of the radius (default "
         f"{SPREAD_FRACTION:g}; 0: none)",
     )  # fmt: skip
+    p.add_argument(
+        "--neighbors", type=neighbors_value, default=None, metavar="auto|N|all",
+        help=f"regional CCH (--method cch): neighbors read per ball. auto (default: {AUTO_NEIGHBORS}) or N samples "
+        "each ball reproducibly (at most N for the spread, N/4 for the histogram and the information): the time "
+        "grows with the points, not with the balls, for an estimate of the exact result (Pearson r >= 0.99 "
+        "measured, docs/neighbors.md); all reads every pair, the exact regional CCH, whose time grows as N^2",
+    )  # fmt: skip
+
+
+#: An argparse type for --neighbors: ``auto``, ``all`` or an integer >= 1.
+neighbors_value = words_or_int({"auto": "auto", "all": "all"})
 
 
 #: CLI option (argparse dest) -> keyword of the saliency methods; each method gets the
 #: ones its function takes (cchsal.methods.Method.options), the others do not apply to it.
 METHOD_OPTIONS = {
     "radius": "radius", "radius_frac": "radius_fraction", "bins": "bins", "quantization": "quantization",
-    "spread": "spread",
+    "spread": "spread", "neighbors": "neighbors",
 }  # fmt: skip
 #: ...and back, for the messages: a library keyword -> the option it came from.
 OPTION_OF = {keyword: f"--{dest.replace('_', '-')}" for dest, keyword in METHOD_OPTIONS.items()}
@@ -424,6 +442,8 @@ def method_options(args) -> dict:
     takes = get(args.method).options
     if getattr(args, "spread", None) is not None and "spread" not in takes:
         raise InputError(f"--spread applies to --method cch only; got --method {args.method}")
+    if getattr(args, "neighbors", None) is not None and args.method != "cch":  # cluster's neighbors= is its k-NN
+        raise InputError(f"--neighbors applies to --method cch only; got --method {args.method}")
     options = {}
     for dest, keyword in METHOD_OPTIONS.items():
         value = getattr(args, dest, None)
@@ -446,7 +466,8 @@ def compute(surface, args, ui: UI):
     """:func:`cchsal.saliency_details` of ``surface`` with the options of ``args``."""
 
     # the numba-heavy methods; the others compile little or nothing and say nothing
-    stages = {"cch": (cch, regional, smooth), "cch-paper": (cch,), "lee": (lee,)}.get(args.method)
+    regional_stages = (cch, regional, smooth) if getattr(args, "neighbors", None) == "all" else (ball_sampling,)
+    stages = {"cch": regional_stages, "cch-paper": (cch,), "lee": (lee,)}.get(args.method)
     if stages is not None and ui.interactive and jit.first_run(curvature, *stages):
         ui.note("compiling kernels (first run only)… `cchsal compile` does it ahead, e.g. in a container image")
 

@@ -10,9 +10,10 @@ import numpy as np
 
 from cchsal.cli.common import (
     EXIT_OK, OPTION_OF, about, add_saliency_options, auto_or_int, check_folder_option, check_output, command, compute,
-    method_options, percent_or_fraction, read_surface, summary, write_result,
+    method_options, neighbors_value, percent_or_fraction, read_surface, summary, write_result,
 )
 from cchsal._validate import as_rng, bbox_diagonal
+from cchsal.ball_sampling import information_neighbors, resolve_neighbors
 from cchsal.errors import InputError
 from cchsal.io import mesh_problems, write
 from cchsal.neighbors import neighbor_counts
@@ -106,10 +107,12 @@ def _run_tiled(args, ui, out: str) -> int:
             spread=SPREAD_FRACTION if args.spread is None else args.spread, bins=args.bins,
             quantization=args.quantization, tiles=args.tiles or "auto", scheduler=args.scheduler,
             n_workers=args.workers, work_dir=args.work_dir, progress=ui.interactive,
+            neighbors=("auto" if args.neighbors is None else args.neighbors) if args.method == "cch" else "all",
         )  # fmt: skip
     ui.say(f"input      {args.input}: {result.n_points:,} points, {result.n_tiles} tiles")
     ui.say(f"method     {result.method} (tiled)")
-    ui.say(f"radius     {result.radius:.6g}   bins {result.bins}   quantization {args.quantization}")
+    neighbors = "" if result.method != "cch" else f"   neighbors {'auto' if args.neighbors is None else args.neighbors}"
+    ui.say(f"radius     {result.radius:.6g}   bins {result.bins}   quantization {args.quantization}{neighbors}")
     ui.say(f"written    {out}")
     ui.say(f"time       {time.perf_counter() - t0:.2f} s")
     return EXIT_OK
@@ -141,13 +144,18 @@ def add_info(sub) -> None:
     p = command(
         sub, "info", run=run_info,
         help="describe a mesh or point cloud and its CCH parameters",
-        description="Points, faces, bounding box, diameter, the CCH bins and the neighbor counts at the radius.",
-        examples="example:\n  cchsal info bunny.obj --radius-frac 0.04",
+        description=(
+            "Points, faces, bounding box, diameter, the CCH bins, the neighbor counts at the radius, and the "
+            "pairs a pass of 'cchsal saliency' reads with --neighbors."
+        ),
+        examples="example:\n  cchsal info bunny.obj --radius-frac 0.04 --neighbors 512",
     )  # fmt: skip
     p.add_argument("input")
     radius = p.add_mutually_exclusive_group()
     radius.add_argument("--radius-frac", type=float, default=None, metavar="F", help=f"default {RADIUS_FRACTION:g}")
     radius.add_argument("--radius", type=float, default=None, metavar="R")
+    p.add_argument("--neighbors", type=neighbors_value, default="auto", metavar="auto|N|all",
+                   help="as in 'cchsal saliency': the pairs its passes read are reported (default auto)")  # fmt: skip
     p.add_argument("--quiet", action="store_true")
 
 
@@ -182,6 +190,17 @@ def run_info(args, ui) -> int:
         f"neighbors  min {q[0]:.0f}  median {q[1]:.0f}  mean {counts.mean():.1f}  max {q[2]:.0f}  "
         f"(ordered pairs {counts.sum():,}, self included)"
     )
+    m = resolve_neighbors(args.neighbors)
+    if m is None:
+        print(f"reads       every pair per pass (--neighbors all): {counts.sum():,} (histogram, information, spread)")
+    else:
+        few = information_neighbors(m)
+        spread, walks = np.minimum(counts, m + 1).sum(), np.minimum(counts, few + 1).sum()
+        exact = "; every ball fits: the exact result" if few + 1 >= q[2] else ""
+        print(
+            f"reads       at most {walks:,} pairs in the histogram and the information passes, {spread:,} in the "
+            f"spread's (--neighbors {args.neighbors}: {few} and {m} per ball{exact}); --neighbors all: {counts.sum():,} each"
+        )
     return EXIT_OK
 
 

@@ -44,6 +44,7 @@ from cchsal.cch import histogram_totals, kept_counts, saliency_from_sums
 from cchsal.curvature import MIN_BALL_POINTS, MIN_FIT_POINTS, spacing_sampling
 from cchsal.defaults import CLIP_PERCENTILES, SPREAD_FRACTION
 from cchsal.regional import pair_information
+from cchsal.ball_sampling import check_neighbors, level_sizes
 from cchsal.settings import CCHSettings, check_cch_options, resolve_cch_settings, settings_or_options
 from cchsal.errors import InputError
 from cchsal.tiling.executors import DaskExecutor, StartingExecutor
@@ -233,6 +234,7 @@ def tiled_cch(
     out=None,
     progress: bool = False,
     sink=None,
+    neighbors="all",
     settings: CCHSettings | None = None,
 ) -> TiledResult:
     """CCH saliency computed tile by tile, out of core, optionally on a Dask cluster.
@@ -302,6 +304,11 @@ def tiled_cch(
         ``sink(source, saliency, chunk_size, lo, hi)`` receives S (a memory map in input
         order) with the :class:`PointSource` and its bounding box, to stream it into a
         file; the result's ``saliency`` is then None (:func:`saliency_file` uses it).
+    neighbors : "all", "auto" or int
+        ``method="cch"``: sampled balls (:mod:`cchsal.ball_sampling`), the same bits as
+        :func:`cchsal.regional.sampled_regional_cch_saliency` with the same
+        ``neighbors``; default ``"all"``, every pair, as
+        :func:`cchsal.regional.regional_cch_saliency`.
     settings : CCHSettings, optional
         ``radius`` ... ``spread`` at once (:func:`cchsal.settings.resolve_cch_settings`;
         then leave them out). Default: resolved from them on the scan's sample of the
@@ -345,6 +352,8 @@ def tiled_cch(
     cch_options = dict(radius=radius, radius_fraction=radius_fraction, bins=bins, quantization=quantization,
                        clip_percentiles=clip_percentiles, spread=spread if method == "cch" else None)  # fmt: skip
     _check_options(curvature, cch_options, tiles, split, chunk_size, method)
+    if check_neighbors(neighbors) != "all":
+        cch_options["neighbors"] = neighbors
     if settings is not None:
         settings = _method_settings(settings_or_options(settings, None, **cch_options), method)
     timings = {}
@@ -376,6 +385,8 @@ def tiled_cch(
             # the pair budget from the scan's sample, before any tile is written
             settings = resolve_cch_settings(scan.sample, **cch_options, n_points=n, diagonal=scan.diagonal)
         run.settings = settings
+        if settings.neighbors is not None:  # the whole cloud's level sizes: every tile's fixed point
+            run.level_sizes = tuple(int(v) for v in level_sizes(n, settings.seed))
         plan = _plan_curvature(src, n, scan, chunk_size, settings.grid_radius) if auto else None
         run.halo_width = settings.grid_radius if plan is None else max(settings.grid_radius, plan.halo_width)
         timings["scan"] = time.perf_counter() - started
@@ -404,6 +415,8 @@ def tiled_cch(
         tasks = [run.task(t, bounds=bounds) for t in run.busy]
         t0 = time.perf_counter()
         histogram = executor.sum(histogram_task, tasks)
+        if settings.neighbors is not None:  # the tiles' U of step 4 added up, then H~ = U + U^T
+            histogram = histogram + histogram.T
         timings["histogram"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
@@ -465,6 +478,7 @@ class _Run:
     information_path: str
     settings: CCHSettings | None = None
     halo_width: float = 0.0
+    level_sizes: tuple = ()
     layout: object = None
     tile_points: np.ndarray | None = None
     busy: list = field(default_factory=list)
@@ -476,7 +490,7 @@ class _Run:
             tile=tile, work=self.work, rectangle=self.layout.rectangle(tile), axes=self.layout.axes,
             n_core=int(self.tile_points[tile, 0]), n_halo=int(self.tile_points[tile, 1]), settings=self.settings,
             curvature_path=self.curvature_path, threads=self.executor.threads, halo_width=self.halo_width,
-            values_path=self.information_path, count_bound=max(1, self.n), **extra,
+            values_path=self.information_path, count_bound=max(1, self.n), level_sizes=self.level_sizes, **extra,
         )  # fmt: skip
 
 

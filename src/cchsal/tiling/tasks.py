@@ -25,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cchsal.ball_sampling import SampledBalls
 from cchsal.cch import (
     histogram_totals,
     partial_histogram,
@@ -61,6 +62,7 @@ def tile_paths(work, tile: int) -> dict:
         "side_idx": base + ".side.idx",
         "side_kept": base + ".side.kept",
         "side_hsum": base + ".side.hsum",
+        "levels": base + ".core.levels",
     }
 
 
@@ -150,6 +152,7 @@ class TileTask:
     values_path: str = ""
     count_bound: int = 1
     value_bound: float = 0.0
+    level_sizes: tuple = ()
 
     @property
     def radius(self) -> float:
@@ -342,9 +345,31 @@ def _tile_inputs(task, *, upper=False):
     return core, bins[: len(core)], halo, bins[len(core) :], border, halo_index
 
 
+def _sampled_balls(task, points, index, n_core, *, levels: bool):
+    """The sampled balls (:class:`cchsal.ball_sampling.SampledBalls`) of the tile's core points,
+    their levels read from the tile's file once the histogram pass has written them."""
+    settings = task.settings
+    given = None
+    if levels:
+        both = read_raw(tile_paths(task.work, task.tile)["levels"], np.int8).astype(np.int64)
+        given = (both[:n_core], both[n_core:])
+    return SampledBalls(
+        points, index, settings.radius, settings.spread_radius, settings.neighbors, np.asarray(task.level_sizes),
+        centers=np.arange(n_core), seed=settings.seed, levels=given,
+    )  # fmt: skip
+
+
 def histogram_task(task: TileTask) -> np.ndarray:
-    """Pass 1 on one tile: its partial H, each pair across tiles counted by the lower tile."""
+    """Pass 1 on one tile: its partial H, each pair across tiles counted by the lower tile; with
+    sampled balls, ``U`` of its core points' balls (the driver adds ``U + U^T`` up)."""
     set_threads(task.threads)
+    if task.settings.neighbors is not None:
+        points, index, n_core = _tile_points(task)
+        balls = _sampled_balls(task, points, index, n_core, levels=False)
+        np.concatenate([balls.levels_in_center_order(), balls.spread_levels_in_center_order()]).astype(np.int8).tofile(
+            tile_paths(task.work, task.tile)["levels"]
+        )
+        return balls.histogram(task.point_bins(index), task.bins)
     core, core_bins, halo, halo_bins, border, _ = _tile_inputs(task, upper=True)
     return tile_histogram(core, core_bins, halo, halo_bins, task.radius, task.bins, border=border, symmetric=True)
 
@@ -390,6 +415,10 @@ def information_task(task: TileTask, table) -> int:
     of every core point (core + halo neighbors), written to the tile's file."""
     set_threads(task.threads)
     points, index, n_core = _tile_points(task)
+    if task.settings.neighbors is not None:
+        values = _sampled_balls(task, points, index, n_core, levels=True).information(task.point_bins(index), table)
+        values.tofile(tile_paths(task.work, task.tile)["information"])
+        return task.n_core
     grid = build_grid(points, task.settings.grid_radius)
     # the whole cloud's count bound: the same fixed point as untiled, hence the same bits
     values = cooccurrence_sum(
@@ -405,8 +434,12 @@ def spread_task(task: TileTask) -> int:
     per-point values of ``task.values_path`` around every core point, written as its saliency."""
     set_threads(task.threads)
     points, index, n_core = _tile_points(task)
-    grid = build_grid(points, task.settings.grid_radius)
     values = task.point_values(task.values_path, index)
+    if task.settings.neighbors is not None:
+        balls = _sampled_balls(task, points, index, n_core, levels=True)
+        balls.spread(values, task.settings.sigma, task.value_bound).tofile(tile_paths(task.work, task.tile)["saliency"])
+        return task.n_core
+    grid = build_grid(points, task.settings.grid_radius)
     saliency = gaussian_smooth(
         points, values, task.settings.sigma, grid=grid, centers=_centers(n_core, len(points)), value_bound=task.value_bound,
         count_bound=task.count_bound,
