@@ -652,6 +652,26 @@ def _keeps_orientation(moved, other, corners, count, faces, positions, target, f
 # A binary min-heap on flat arrays: keys (cost) and for each entry (u, v, stamp_u, stamp_v).
 
 
+@njit(cache=True, inline="always")
+def _move_entry(keys, entries, to, source):
+    # one step of a sift: the entry at `source` moves to `to` (both sifts share it)
+    keys[to] = keys[source]
+    entries[to, 0] = entries[source, 0]
+    entries[to, 1] = entries[source, 1]
+    entries[to, 2] = entries[source, 2]
+    entries[to, 3] = entries[source, 3]
+
+
+@njit(cache=True, inline="always")
+def _place_entry(keys, entries, position, cost, u, v, stamp_u, stamp_v):
+    # the sifted entry lands at its final position
+    keys[position] = cost
+    entries[position, 0] = u
+    entries[position, 1] = v
+    entries[position, 2] = stamp_u
+    entries[position, 3] = stamp_v
+
+
 @njit(cache=True)
 def _heap_push(keys, entries, size, cost, u, v, stamp_u, stamp_v):
     if size == keys.shape[0]:
@@ -668,17 +688,9 @@ def _heap_push(keys, entries, size, cost, u, v, stamp_u, stamp_v):
         parent = (position - 1) // 2
         if keys[parent] <= cost:
             break
-        keys[position] = keys[parent]
-        entries[position, 0] = entries[parent, 0]
-        entries[position, 1] = entries[parent, 1]
-        entries[position, 2] = entries[parent, 2]
-        entries[position, 3] = entries[parent, 3]
+        _move_entry(keys, entries, position, parent)
         position = parent
-    keys[position] = cost
-    entries[position, 0] = u
-    entries[position, 1] = v
-    entries[position, 2] = stamp_u
-    entries[position, 3] = stamp_v
+    _place_entry(keys, entries, position, cost, u, v, stamp_u, stamp_v)
     return keys, entries, size + 1
 
 
@@ -699,17 +711,9 @@ def _heap_pop(keys, entries, size):
             child += 1
         if keys[child] >= cost:
             break
-        keys[position] = keys[child]
-        entries[position, 0] = entries[child, 0]
-        entries[position, 1] = entries[child, 1]
-        entries[position, 2] = entries[child, 2]
-        entries[position, 3] = entries[child, 3]
+        _move_entry(keys, entries, position, child)
         position = child
-    keys[position] = cost
-    entries[position, 0] = u
-    entries[position, 1] = v
-    entries[position, 2] = su
-    entries[position, 3] = sv
+    _place_entry(keys, entries, position, cost, u, v, su, sv)
     return size
 
 
