@@ -343,36 +343,91 @@ def test_an_unwritable_output_is_refused_before_the_work(mesh_file, tmp_path, mo
     assert _error(capsys) == f"cchsal: error: {folder / 's.npy'}: cannot write in the folder {folder} (permission denied)"
 
 
+class _InterruptFromFirstTask:
+    """A kernel whose first task sends SIGINT (no timer that a loaded machine could delay);
+    no task ends before the main thread has the interrupt, and each then lasts 1 s, so that
+    even a main thread starved for seconds stops the pool long before 20 calls (a bound
+    that failed once at 0.2 s, load 10)."""
+
+    def __init__(self):
+        import threading
+
+        self.calls = []
+        self.interrupted = threading.Event()
+
+    def handler(self, signum, frame):
+        self.interrupted.set()
+        raise KeyboardInterrupt
+
+    def kernel(self, start, stop):
+        import signal
+        import time
+
+        self.calls.append(start)
+        if start == 0:
+            os.kill(os.getpid(), signal.SIGINT)
+        self.interrupted.wait(120)
+        time.sleep(1.0)
+
+
 def test_an_interrupt_stops_the_kernel_threads_at_the_next_task():
     """Ctrl-C (and SIGTERM, which the CLI turns into one) reached the main thread while the
     worker threads went on through every remaining task of the pass before it took effect."""
     import signal
-    import threading
-    import time
 
     from cchsal._threads import run_tasks
 
-    calls = []
-    interrupted = threading.Event()
+    probe = _InterruptFromFirstTask()
+    previous = signal.signal(signal.SIGINT, probe.handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            run_tasks(probe.kernel, np.arange(41), 2, ())
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert probe.interrupted.is_set()
+    assert len(probe.calls) < 20  # 40 before: the interrupt waited for all of them
 
-    def handler(signum, frame):
-        interrupted.set()
-        raise KeyboardInterrupt
+
+def test_an_interrupt_stops_the_kernels_of_running_tile_tasks():
+    """SIGTERM during a 10^8-point tiled run waited minutes: the tile tasks run in threads of
+    their own, where the signal never arrives, and each ran its curvature pass to its end."""
+    import signal
+
+    from cchsal._threads import run_tasks
+    from cchsal.tiling.executors import ThreadExecutor
+
+    probe = _InterruptFromFirstTask()
+
+    def tile_task(item):
+        run_tasks(probe.kernel, np.arange(41), 1, ())
+        return item
+
+    executor = ThreadExecutor(1)
+    previous = signal.signal(signal.SIGINT, probe.handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            executor.map(tile_task, [0])
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        executor.close()  # returns once the tile's kernels stopped: not after 40 of them
+    assert probe.interrupted.is_set()
+    assert len(probe.calls) < 20  # 41 before: the tile task ran its whole pass
+
+
+def test_a_cancelled_pass_raises_instead_of_returning_partial_sums():
+    import threading
+
+    from cchsal._threads import run_cancellable, run_tasks
+
+    cancel = threading.Event()
+    calls = []
 
     def kernel(start, stop):
         calls.append(start)
-        if start == 0:  # the first task sends it: no timer that a loaded machine could delay
-            os.kill(os.getpid(), signal.SIGINT)
-        interrupted.wait(120)  # no task ends before the main thread has the interrupt
-        # a long task, so that even a main thread starved for seconds by a loaded machine
-        # stops the pool long before the 20 calls of the bound (failed once at 0.2 s, load 10)
-        time.sleep(1.0)
+        cancel.set()
 
-    previous = signal.signal(signal.SIGINT, handler)
-    try:
-        with pytest.raises(KeyboardInterrupt):
-            run_tasks(kernel, np.arange(41), 2, ())
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    assert interrupted.is_set()
-    assert len(calls) < 20  # 40 before: the interrupt waited for all of them
+    with pytest.raises(KeyboardInterrupt, match="cancelled"):
+        run_cancellable(cancel, run_tasks, kernel, np.arange(41), 1, ())
+    assert calls == [0]
+    run_tasks(kernel, np.arange(41), 1, ())  # outside an executor task: no cancel event
+    assert len(calls) == 41

@@ -12,6 +12,7 @@ the same result for any split and any number of threads.
 
 from __future__ import annotations
 
+import contextvars
 import itertools
 import threading
 
@@ -23,6 +24,25 @@ MIN_TASK = 256
 #: At most this many tasks per thread: enough to balance threads that other processes
 #: slow down, few enough that the per-task overhead stays negligible.
 TASKS_PER_THREAD = 16
+
+#: The cancel event of the executor task this thread runs (None outside one). A signal
+#: reaches only the main thread; a tile task running in another thread learns of it here,
+#: and every :func:`run_tasks` under it stops at its next task.
+_CANCEL = contextvars.ContextVar("cchsal_cancel", default=None)
+
+
+def run_cancellable(cancel: threading.Event, fn, *args, **kwargs):
+    """``fn(*args, **kwargs)`` with every :func:`run_tasks` under it stopped once ``cancel`` is set.
+
+    For executors that run long tasks in threads of their own: when the driver is
+    interrupted it sets ``cancel``, and the kernels of the running tasks stop at their
+    next task and raise :class:`KeyboardInterrupt` instead of running to their end.
+    """
+    token = _CANCEL.set(cancel)
+    try:
+        return fn(*args, **kwargs)
+    finally:
+        _CANCEL.reset(token)
 
 
 def task_bounds(count: int, min_task: int = MIN_TASK):
@@ -72,18 +92,28 @@ def run_tasks(kernel, bounds, workers: int, arguments: tuple, per_worker: tuple 
     """
     tasks = len(bounds) - 1
     stop = threading.Event()
+    cancel = _CANCEL.get()
+
+    def stopped() -> bool:
+        return stop.is_set() or (cancel is not None and cancel.is_set())
 
     def work(worker: int) -> None:
         own = tuple(a[worker] for a in per_worker)
-        while not stop.is_set():
+        while not stopped():
             task = next(counter)
             if task >= tasks:
                 return
             kernel(int(bounds[task]), int(bounds[task + 1]), *own, *arguments)
 
+    def raise_if_cancelled() -> None:
+        # the pass is incomplete: its caller must not go on with partial sums
+        if cancel is not None and cancel.is_set():
+            raise KeyboardInterrupt("cancelled by the driver's interrupt")
+
     counter = itertools.count()  # next() on it is atomic under the GIL
     if workers <= 1:
         work(0)
+        raise_if_cancelled()
         return
     from concurrent.futures import ThreadPoolExecutor
 
@@ -94,3 +124,4 @@ def run_tasks(kernel, bounds, workers: int, arguments: tuple, per_worker: tuple 
         except BaseException:  # the interrupt (or a kernel's error): the others stop too
             stop.set()
             raise
+    raise_if_cancelled()

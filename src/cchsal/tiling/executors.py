@@ -24,6 +24,7 @@ import numba
 import numpy as np
 
 import cchsal._optional as extras
+from cchsal._threads import run_cancellable
 from cchsal._validate import positive_int
 from cchsal.cch import kept_counts, partial_histogram, self_histogram, self_saliency_sums
 from cchsal.curvature import gaussian_curvature
@@ -469,26 +470,37 @@ class ThreadExecutor:
         self.n_workers = _cores() if n_workers is None else check_local_workers(n_workers)
         self.threads = max(1, _cores() // self.n_workers)
         self._pool = ThreadPoolExecutor(self.n_workers, thread_name_prefix="cchsal-tile")
+        # set when the driver is interrupted or fails: the kernels of the running tasks
+        # stop at their next task (cchsal._threads.run_cancellable) instead of running
+        # a whole tile's pass to its end (minutes at 10^8 points) before close() returns
+        self._cancel = threading.Event()
+
+    def _submit(self, fn, *args, **kwargs):
+        return self._pool.submit(run_cancellable, self._cancel, fn, *args, **kwargs)
 
     def _results(self, futures):
         from concurrent.futures import FIRST_EXCEPTION, wait
 
         pending = set(futures)
-        while pending:
-            done, pending = wait(pending, timeout=self.POLL, return_when=FIRST_EXCEPTION)
-            for future in done:
-                if future.exception() is not None:
-                    raise future.exception()
+        try:
+            while pending:
+                done, pending = wait(pending, timeout=self.POLL, return_when=FIRST_EXCEPTION)
+                for future in done:
+                    if future.exception() is not None:
+                        raise future.exception()
+        except BaseException:
+            self._cancel.set()
+            raise
         return [future.result() for future in futures]
 
     def map(self, fn, items, **kwargs):
         """``[fn(item, **kwargs) for item in items]``, ``n_workers`` at a time."""
-        return self._results([self._pool.submit(fn, item, **kwargs) for item in items])
+        return self._results([self._submit(fn, item, **kwargs) for item in items])
 
     def sum(self, fn, items):
         """The sum of ``fn(item)`` over the items (int64 arrays)."""
         total = None
-        for part in self._results([self._pool.submit(fn, item) for item in items]):
+        for part in self._results([self._submit(fn, item) for item in items]):
             total = part if total is None else sum_arrays(total, part)
         return total
 
@@ -497,5 +509,6 @@ class ThreadExecutor:
         return value
 
     def close(self):
-        """Cancel the tasks not started; wait for the running ones."""
+        """Cancel the tasks not started; stop the running ones at their next kernel task."""
+        self._cancel.set()
         self._pool.shutdown(wait=True, cancel_futures=True)
