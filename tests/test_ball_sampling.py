@@ -214,7 +214,7 @@ def test_sampled_regional_is_the_same_bits_on_any_threads_and_on_a_tile():
     before = numba.get_num_threads()
     results = []
     try:
-        for threads in sorted({1, 2, numba.config.NUMBA_NUM_THREADS}):
+        for threads in sorted({1, min(2, numba.config.NUMBA_NUM_THREADS), numba.config.NUMBA_NUM_THREADS}):
             numba.set_num_threads(threads)
             results.append(sampled_regional_cch_saliency(points, curvature, settings=settings, neighbors=m))
     finally:
