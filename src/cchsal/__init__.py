@@ -26,9 +26,8 @@ The modules' former names (``cchsal.simplify``, ``cchsal.metro``, ``cchsal.regis
 
 __version__ = "0.2.0"
 
-from cchsal import (
-    _deprecation, distance, keypoint_detection, methods, registration, rendering, sampling, simplification,
-)
+from cchsal import distance, keypoint_detection, methods, registration, rendering, sampling, simplification
+from cchsal._deprecation import alias_modules, module_getattr
 from cchsal import data  # the shipped models: cchsal.data.path("bunny")
 from cchsal.cch import bins_for, cch_histogram, cch_paper_saliency, inverted_pmf, quantize
 from cchsal.curvature import gaussian_curvature, mean_curvature, principal_curvatures
@@ -51,11 +50,12 @@ from cchsal.tiling import TiledResult, saliency_file, tiled_cch, tiled_cch_salie
 # The modules' former names, for `from cchsal.render import render` in older code: entries of
 # sys.modules only (so that the package attributes stay the functions) whose every attribute
 # read warns. And the functions' former names, which warn too (docs/design.md, "Names").
-_deprecation.alias_modules(__name__, {
+alias_modules(__name__, {
     "simplify": "simplification", "metro": "distance", "register": "registration", "render": "rendering",
     "keypoints": "keypoint_detection",
 })  # fmt: skip
-__getattr__ = _deprecation.module_getattr(__name__, {"cch_saliency": "cchsal.cch.cch_paper_saliency"})
+__getattr__ = module_getattr(__name__, {"cch_saliency": "cchsal.cch.cch_paper_saliency"})
+del alias_modules, module_getattr  # used once, here: not part of the package namespace
 
 __all__ = [
     "__version__",
