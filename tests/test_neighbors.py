@@ -142,9 +142,12 @@ def test_grid_order_is_the_lexsort_of_row_key_then_x(radius):
         assert np.array_equal(neighbors.locality_order(grid, shuffled), np.lexsort((shuffled[:, 0], keys)))
 
 
+@pytest.mark.parametrize("tree_points", [0, 20_000])  # the grid kernel; the tree (these clouds are small)
 @pytest.mark.parametrize("k", [1, 2, 9, 40])
-def test_kth_nearest_distances_are_ckdtree_s_to_the_bit(k):
+def test_kth_nearest_distances_are_ckdtree_s_to_the_bit(k, tree_points, monkeypatch):
     from scipy.spatial import cKDTree
+
+    monkeypatch.setattr(neighbors, "_TREE_POINTS", tree_points)
 
     rng = np.random.default_rng(8)
     for pts in _clouds():
@@ -153,7 +156,9 @@ def test_kth_nearest_distances_are_ckdtree_s_to_the_bit(k):
             assert np.array_equal(neighbors.kth_nearest_distances(centers, pts, k), expected[:, 0])
 
 
-def test_kth_nearest_distances_edge_cases():
+@pytest.mark.parametrize("tree_points", [0, 20_000])
+def test_kth_nearest_distances_edge_cases(tree_points, monkeypatch):
+    monkeypatch.setattr(neighbors, "_TREE_POINTS", tree_points)
     pts = np.zeros((5, 3))
     assert np.array_equal(neighbors.kth_nearest_distances(pts, pts, 5), np.zeros(5))
     pts = np.array([[0.0, 0, 0], [1, 0, 0], [0, 3, 0]])

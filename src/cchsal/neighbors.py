@@ -20,7 +20,7 @@ its own points plus a halo of width ``r`` (the out-of-core path) with the same k
 
 The same grid also answers the one k-nearest question of the default pipeline, the
 spacing of :func:`cchsal.curvature.auto_radius` (:func:`kth_nearest_distances`, cKDTree's
-values to the bit).
+values to the bit; clouds of up to 20,000 points ask cKDTree itself).
 """
 
 from __future__ import annotations
@@ -442,6 +442,11 @@ _SEARCH_ROW_FACTOR = 4.0
 #: Centers of the strided sample that calibrates the search radius of
 #: :func:`kth_nearest_distances` (their k-th distance in a subsample of the points).
 _CALIBRATION_POINTS = 4096
+#: Up to this many neighbor points :func:`kth_nearest_distances` asks scipy's cKDTree
+#: (the same distances to the bit): as fast as the grid there (2,903 points 4.6 against
+#: 5.8 ms CPU, 20,000 points 34 against 31 ms), and a first run on a model of that size
+#: does not compile the grid's k-NN kernel (benchmarks/log/benchmarks.md, "First run").
+_TREE_POINTS = 20_000
 
 
 @njit(cache=True, nogil=True)
@@ -517,7 +522,8 @@ def kth_nearest_distances(centers, neighbors, k: int) -> np.ndarray:
     whole density as on a surface (``sqrt(subsample / points)``); a ball holding fewer
     than ``k`` points is searched again at twice the radius, so the result is exact
     whatever the calibration gives; a center that still finds fewer than ``k`` points at
-    8 times the radius (an isolated outlier) is handed to ``cKDTree``.
+    8 times the radius (an isolated outlier) is handed to ``cKDTree``. Up to 20,000
+    neighbors the tree answers all of them (as fast there, and nothing to compile).
 
     Parameters
     ----------
@@ -553,6 +559,10 @@ def kth_nearest_distances(centers, neighbors, k: int) -> np.ndarray:
     extent = max(float(neighbors[:, axis].max() - neighbors[:, axis].min()) for axis in range(3))
     if extent == 0.0:
         return np.zeros(len(centers))  # every neighbor is the same point
+    if m <= _TREE_POINTS:
+        from scipy.spatial import cKDTree
+
+        return np.ascontiguousarray(cKDTree(neighbors).query(centers, k=[k])[0][:, 0])
     # Calibration: a strided subsample of about _CALIBRATION_POINTS points and a strided
     # sample of as many centers; their k-th distance scaled to the whole density.
     stride = max(1, m // _CALIBRATION_POINTS)
