@@ -55,22 +55,26 @@ def ball_pairs(points, radius, *, tree: bool = False, block: int = 512):
             yield i + start, j, d2[i, j]
 
 
-def center_levels(i, j, n, levels, m, first=0):
-    """L_c = the smallest L with #{j in B(c), j != c, l_j >= L} <= m, for the centers c = first..first + n - 1."""
+def center_levels(i, j, n, levels, m, first=0, start=None):
+    """L_c = the smallest L >= start_c (default 0) with #{j in B(c), j != c, l_j >= L} <= m, for the
+    centers c = first..first + n - 1."""
     other = i != j
     counts = np.zeros((n, 34), dtype=np.int64)
     np.add.at(counts, (i[other] - first, levels[j[other]]), 1)
     at_least = counts[:, ::-1].cumsum(1)[:, ::-1]  # at_least[c, L] = #{l_j >= L}
-    return np.argmax(at_least <= m, axis=1)
+    fits = at_least <= m
+    if start is not None:
+        fits &= np.arange(34)[None, :] >= np.asarray(start)[first : first + n, None]
+    return np.argmax(fits, axis=1)
 
 
-def sample(blocks, n, levels, m):
-    """The sample A(i) of every center as pairs (i, j, d2), and the levels L_i."""
+def sample(blocks, n, levels, m, start=None):
+    """The sample A(i) of every center as pairs (i, j, d2), and the levels L_i (each >= start_i if given)."""
     level = np.zeros(n, dtype=np.int64)
     out_i, out_j, out_d = [], [], []
     for i, j, d in blocks:
         lo, hi = int(i.min()), int(i.max()) + 1
-        level[lo:hi] = center_levels(i, j, hi - lo, levels, m, lo)
+        level[lo:hi] = center_levels(i, j, hi - lo, levels, m, lo, start)
         keep = (i != j) & (levels[j] >= level[i])
         out_i.append(i[keep]), out_j.append(j[keep]), out_d.append(d[keep])
     return np.concatenate(out_i), np.concatenate(out_j), np.concatenate(out_d), level
@@ -114,9 +118,13 @@ def sampled_regional(points, curvature, radius, k, neighbors, *, spread=0.5, see
         result = s0
     else:
         sigma = spread * radius
-        if 2.0 * sigma != radius or spread_m != m:
-            i, j, d, level = sample(ball_pairs(points, 2.0 * sigma, tree=tree), n, levels, spread_m)
-            weight = np.exp2(level)
+        # step 6: the spread's level, from two levels below the center's level for m on the spread's ball
+        spread_ball = list(ball_pairs(points, 2.0 * sigma, tree=tree))
+        ball_level = level if 2.0 * sigma == radius else sample(spread_ball, n, levels, m)[3]
+        start = np.maximum(ball_level - 2, 0)
+        i, j, d, level = sample(spread_ball, n, levels, spread_m, start)
+        weight = np.exp2(level)
+        out["spread_starts"] = start
         g = np.exp(-d / (2.0 * sigma * sigma))
         num = np.bincount(i, weights=g * s0[j], minlength=n)
         den = np.bincount(i, weights=g, minlength=n)

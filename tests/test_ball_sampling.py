@@ -181,11 +181,19 @@ def test_sampled_regional_is_its_definition(m, spread):
     # the levels and the histogram are integers: equal
     n = len(points)
     balls = SampledBalls(points, np.arange(n), r, settings.spread_radius, m, level_sizes(n, 5), seed=5)
-    np.testing.assert_array_equal(balls._in_center_order(balls.levels), details["center_levels"])
-    if spread:
-        np.testing.assert_array_equal(balls._in_center_order(balls.spread_levels), details["spread_levels"])
+    np.testing.assert_array_equal(balls.levels_in_center_order(), details["center_levels"])
     u = balls.histogram(quantize(curvature, k), k)
     np.testing.assert_array_equal(u + u.T, details["histogram"])
+    if spread:
+        np.testing.assert_array_equal(balls.spread_starts_in_center_order(), details["spread_starts"])
+        with pytest.raises(RuntimeError, match="spread"):
+            balls.spread_levels_in_center_order()
+        balls.spread(details["information"], settings.sigma)
+        np.testing.assert_array_equal(balls.spread_levels_in_center_order(), details["spread_levels"])
+        # the bound holds for every ball, and the search reached coarser levels somewhere
+        assert details["spread_sample_sizes"].max() <= m
+        if m == 9:
+            assert (details["spread_levels"] > details["spread_starts"]).any()
     # the sums: each term rounded once to 2^-s (s >= 30 here), a few ulps of float64 besides
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * want.max())
 

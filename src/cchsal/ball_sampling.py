@@ -31,8 +31,12 @@ Definition (``neighbors = M``, ``seed``)
 5. **Information**, on the same samples: ``S0_i = (W[b_i, b_i] + 2^{L_i} sum_{j in A(i)}
    W[b_i, b_j]) / (1 + 2^{L_i} |A(i)|)`` with ``W = -log P``: the ball mean of the exact
    walk with the ball replaced by its sample, a ratio of two estimates at one level.
-6. **Spread** on the spread's ball ``|p_j - p_i| <= 2 sigma`` with ``m = M`` (its own
-   levels ``L'_i`` and samples ``A'(i)``): ``G_i = (S0_i + 2^{L'_i} sum_{j in A'(i)} w_ij
+6. **Spread** on the spread's ball ``B'(i)``: ``|p_j - p_i| <= 2 sigma``. Its level ``L'_i``
+   is the smallest ``L >= max(λ_i - 2, 0)`` with ``|B'(i) ∩ V_L - {i}| <= M``, where
+   ``λ_i`` is the center's level for ``m = ceil(M / 4)`` on ``B'`` (step 2; ``λ_i = L_i``
+   when ``B' = B``, the default spread 0.5): a share of the ball about four times the
+   histogram's, found from the histogram's level instead of by its own search. The sample
+   is ``A'(i) = B'(i) ∩ V_{L'_i} - {i}`` and ``G_i = (S0_i + 2^{L'_i} sum_{j in A'(i)} w_ij
    S0_j) / (1 + 2^{L'_i} sum_{j in A'(i)} w_ij)``, ``w_ij = exp(-|p_i - p_j|^2 / (2 sigma^2))``.
 
 So a ball reads at most ``M`` neighbors besides its center (the histogram and the
@@ -52,7 +56,11 @@ grid (about 2N points in all), let a center walk only its level's share of the b
 ``M`` to ``2M`` candidates, at a cost independent of the ball's size. The level is chosen
 from the exact counts at the levels (not from a density estimate): a pure function of the
 point set, the indices and the seed, so tiles and threads agree, and the bound ``M`` holds
-for every ball, not on average.
+for every ball, not on average. The spread's level starts two levels below the
+histogram's, not at level 0: the search for the finest level that holds at most ``M``
+points walked about ``2M`` points per center, the largest cost of the whole computation
+at 1M points; from ``λ_i - 2`` the spread's own walk settles the level (a second, coarser
+walk only where that share holds more than ``M``).
 """
 
 from __future__ import annotations
@@ -72,9 +80,9 @@ from cchsal.smooth import SMOOTH_CUTOFF, fixed_point_bits
 from cchsal.walk import CHUNK, Grid, ball_chunks, chunk_buffers, inside_chunk, weights_chunk
 
 __all__ = [
-    "AUTO_NEIGHBORS", "LEVEL_ROW_RADII", "LevelStack", "MAX_LEVEL", "SampledBalls", "Stack", "build_levels",
-    "check_neighbors", "check_seed", "count_bound", "information_neighbors", "level_sizes", "point_hashes",
-    "point_levels", "resolve_neighbors", "top_level",
+    "AUTO_NEIGHBORS", "LEVEL_ROW_RADII", "LevelStack", "MAX_LEVEL", "SPREAD_LEVEL_OFFSET", "SampledBalls", "Stack",
+    "build_levels", "check_neighbors", "check_seed", "count_bound", "information_neighbors", "level_sizes",
+    "point_hashes", "point_levels", "resolve_neighbors", "spread_count_bound", "top_level",
 ]
 
 #: Deepest level: the leading zeros of 32 hash bits.
@@ -224,6 +232,22 @@ def count_bound(sizes, neighbors: int) -> int:
     so every tile rounds to the same fixed point.
     """
     return 1 + int(neighbors) * (1 << top_level(sizes, neighbors))
+
+
+#: The spread's level search starts this many levels below the histogram's level: ``M`` is
+#: four times ``ceil(M / 4)``, and each level holds about half of the one below.
+SPREAD_LEVEL_OFFSET = 2
+
+
+def spread_count_bound(sizes, neighbors: int) -> int:
+    """Bound of a spread sample's total weight ``1 + 2^{L'_i} |A'(i)|``, for the fixed point.
+
+    ``|A'(i)| <= neighbors`` and ``L'_i <= max(top_level(M), top_level(ceil(M / 4)) - 2)``:
+    the search stops at the first level from its start that holds at most ``M`` points,
+    and every level from :func:`top_level` of ``M`` on holds at most ``M`` in all.
+    """
+    top = max(top_level(sizes, neighbors), top_level(sizes, information_neighbors(neighbors)) - SPREAD_LEVEL_OFFSET)
+    return 1 + int(neighbors) * (1 << top)
 
 
 #: Rows of the level grids, in radii: rows of side ``r`` (the exact walks' are ``r / 2``). A
@@ -456,67 +480,64 @@ def _at_least(counts, level, own):
 
 
 @njit(cache=True, nogil=True)
-def _levels_kernel(start, stop, out_a, out_b, cx, cy, cz, own, radius, m_a, m_b, stack, capacity):
-    # Each center's level for the bounds m_b >= m_a (step 2 of the definition): the smallest
-    # L with |B ∩ V_L - {i}| <= m. The search starts one level below the previous center's
-    # (its neighbor in the grid order: about 2 m_b points in the ball), so one walk mostly
-    # settles both; the result does not depend on where it starts.
+def _levels_kernel(start, stop, out, cx, cy, cz, own, radius, bound, stack, capacity):
+    # Each center's level for the bound m (step 2 of the definition): the smallest L with
+    # |B ∩ V_L - {i}| <= m. The search starts one level below the previous center's (its
+    # neighbor in the grid order: about 2 m points in the ball), so one walk mostly settles
+    # it; the result does not depend on where it starts.
     r2 = radius * radius
     lo, hi, inside = chunk_buffers(capacity, np.int64)
     counts = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
     finer = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
-    top = stack.key_start.shape[0] - 2
-    guess = top
+    guess = stack.key_start.shape[0] - 2
     for c in range(start, stop):
         px, py, pz, o = cx[c], cy[c], cz[c], own[c]
         s = guess - 1 if guess > 0 else 0
         counts[:] = 0
         _count_levels(stack, s, px, py, pz, radius, r2, counts, np.int64(1) << 62, lo, hi, inside)
         while True:
-            if _at_least(counts, s, o) > m_b:
+            if _at_least(counts, s, o) > bound:
                 level = s + 1
-                while _at_least(counts, level, o) > m_b:
+                while _at_least(counts, level, o) > bound:
                     level += 1
                 break
             if s == 0:
                 level = 0
                 break
-            # the level below holds more than m_b (besides the center): s is the level
+            # the level below holds more than the bound (besides the center): s is the level
             finer[:] = 0
-            if _count_levels(stack, s - 1, px, py, pz, radius, r2, finer, m_b + (1 if o >= s - 1 else 0), lo, hi, inside):
+            if _count_levels(stack, s - 1, px, py, pz, radius, r2, finer, bound + (1 if o >= s - 1 else 0), lo, hi, inside):
                 level = s
                 break
             s -= 1
             counts[:] = finer
-        out_b[c] = level
-        # m_a <= m_b: its level is at least ``level``, and counts holds a whole walk at s <= level
-        while _at_least(counts, level, o) > m_a:
-            level += 1
-        out_a[c] = level
-        guess = out_b[c]
+        out[c] = level
+        guess = level
     return 0
 
 
 @njit(cache=True, nogil=True)
 def _walk_kernel(
-    start, stop, hist, mode, num, den, cx, cy, cz, own, levels, own_bins, stacked_bins, table, scaled, own_scaled,
-    neg_inv2, weight_scale, polynomial, radius, stack, capacity,
+    start, stop, hist, mode, num, den, chosen, cx, cy, cz, own, levels, own_bins, stacked_bins, table, scaled,
+    own_scaled, neg_inv2, weight_scale, polynomial, bound, radius, stack, capacity,
 ):
     # One center at a time over its level's share of the ball (steps 4-6), the center left
     # out of the walk and added at weight 1; every sum an integer, times 2^L (a shift):
     # mode 0, the histogram's row hist[b_i] (this worker's own); mode 1, the fixed-point
     # table's sum and the count (information); mode 2, the fixed-point Gaussian sums
-    # (spread). Integer sums, so the result does not depend on the tasks or threads.
+    # (spread; ``chosen`` its levels). Integer sums, so the result does not depend on the
+    # tasks or threads.
     r2 = radius * radius
     lo, hi, inside = chunk_buffers(capacity, np.int64)
     weights = np.empty(CHUNK, dtype=np.float64)
+    counts = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
     own_den = np.int64(np.rint(weight_scale))
     for c in range(start, stop):
         px, py, pz = cx[c], cy[c], cz[c]
         level = levels[c]
         self_in = own[c] >= level  # the center is a point of its level: walked, then taken out
         grid = _level_grid(stack, level)
-        n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi)
+        n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi) if mode != 2 else 0  # the spread walks in _spread_sums
         if mode == 0:
             b_i = own_bins[c]
             row = hist[b_i]
@@ -547,20 +568,43 @@ def _walk_kernel(
             num[c] = row[b_i] + (total << level)
             den[c] = 1 + (count << level)
         else:
-            a = 0
-            d = 0
-            for t in range(n_chunks):
-                m = weights_chunk(grid, lo[t], hi[t], px, py, pz, r2, neg_inv2, polynomial, weights)
-                v = scaled[lo[t]:hi[t]]
-                for q in range(m):
-                    w = weights[q]
-                    a += np.int64(np.rint(w * v[q]))
-                    d += np.int64(np.rint(w * weight_scale))
+            # levels[c] is the search's start (step 6): its share of the ball is walked; if it
+            # holds more than ``bound`` points besides the center, the level is the first
+            # coarser one that holds at most ``bound`` (from the counts), walked instead
+            while True:
+                grid = _level_grid(stack, level)
+                n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi)
+                a = 0
+                d = 0
+                found = 0  # every weight in the ball is at least exp(-2) (polynomial), every other one 0
+                for t in range(n_chunks):
+                    m = weights_chunk(grid, lo[t], hi[t], px, py, pz, r2, neg_inv2, polynomial, weights)
+                    v = scaled[lo[t]:hi[t]]
+                    for q in range(m):
+                        w = weights[q]
+                        a += np.int64(np.rint(w * v[q]))
+                        d += np.int64(np.rint(w * weight_scale))
+                        found += w > 0.0
+                if not polynomial:  # numpy's exp may underflow inside the ball: the ball test counts
+                    found = 0
+                    for t in range(n_chunks):
+                        m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
+                        for q in range(m):
+                            found += inside[q]
+                self_in = own[c] >= level
+                if found - self_in <= bound:
+                    break
+                counts[:] = 0
+                _count_levels(stack, level, px, py, pz, radius, r2, counts, np.int64(1) << 62, lo, hi, inside)
+                level += 1
+                while _at_least(counts, level, own[c]) > bound:
+                    level += 1
             if self_in:  # the center's own terms, at weight 1 (d2 = 0)
                 a -= np.int64(np.rint(own_scaled[c]))
                 d -= own_den
             num[c] = a << level
             den[c] = d << level
+            chosen[c] = level
     return 0
 
 
@@ -587,16 +631,19 @@ class SampledBalls:
         Rows of ``points`` whose balls are sampled (default every row).
     seed : int
     levels : ((c,) int, (c,) int), optional
-        The centers' levels and spread levels (in the order of ``centers``) from an earlier
+        The centers' levels and spread starts (in the order of ``centers``) from an earlier
         :class:`SampledBalls` of the same points: the level walks are skipped.
 
     Attributes
     ----------
     stack : LevelStack
     levels : (c,) int64
-        Each center's level for the CCH ball and ``ceil(M / 4)``.
-    spread_levels : (c,) int64
-        Each center's level for the spread's ball and M (empty without a spread step).
+        Each center's level ``L_i`` for the CCH ball and ``ceil(M / 4)``, in the stack's row order.
+    spread_starts : (c,) int64
+        Where each center's spread level search starts, ``max(λ_i - 2, 0)`` (empty without a
+        spread step).
+    spread_levels : (c,) int64 or None
+        Each center's spread level ``L'_i`` (M), set by :meth:`spread`.
     """
 
     def __init__(self, points, index, radius, spread_radius, neighbors, sizes, *, centers=None, seed: int = 0,
@@ -622,34 +669,50 @@ class SampledBalls:
         self.order = self.centers[self._perm]
         c = len(self.order)
         self.levels = np.empty(c, dtype=np.int64)
-        self.spread_levels = np.empty(c if spread_radius > 0.0 else 0, dtype=np.int64)
+        self.spread_starts = np.empty(c if spread_radius > 0.0 else 0, dtype=np.int64)
+        self.spread_levels = None
         centers_xyz = tuple(np.ascontiguousarray(self.points[self.order, axis]) for axis in range(3))
         own = self.point_levels[self.order]
         self._centers_xyz = centers_xyz
         self._own = own
         if levels is not None:
             self.levels[:] = np.asarray(levels[0])[self._perm]
-            self.spread_levels[:] = np.asarray(levels[1])[self._perm] if len(self.spread_levels) else 0
+            self.spread_starts[:] = np.asarray(levels[1])[self._perm] if len(self.spread_starts) else 0
             return
-        shared = spread_radius == radius
         bounds, workers = task_bounds(c)
         run_tasks(_levels_kernel, bounds, workers, (
-            self.levels, self.spread_levels if shared else self.levels, *centers_xyz, own, self.radius,
-            self.half, self.neighbors if shared else self.half, self._kernel_stack(), self._capacity(),
+            self.levels, *centers_xyz, own, self.radius, self.half, self._kernel_stack(), self._capacity(),
         ))  # fmt: skip
-        if spread_radius > 0.0 and not shared:
-            run_tasks(_levels_kernel, bounds, workers, (
-                self.spread_levels, self.spread_levels, *centers_xyz, own, self.spread_radius, self.neighbors,
-                self.neighbors, self._kernel_stack(), self._capacity(),
-            ))  # fmt: skip
+        if spread_radius > 0.0:
+            spread_ball_levels = self.levels
+            if spread_radius != radius:
+                spread_ball_levels = np.empty(c, dtype=np.int64)
+                run_tasks(_levels_kernel, bounds, workers, (
+                    spread_ball_levels, *centers_xyz, own, self.spread_radius, self.half, self._kernel_stack(),
+                    self._capacity(),
+                ))  # fmt: skip
+            np.maximum(spread_ball_levels - SPREAD_LEVEL_OFFSET, 0, out=self.spread_starts)
 
     def levels_in_center_order(self) -> np.ndarray:
         """The centers' levels (CCH ball), in the order of ``centers``."""
         return self._in_center_order(self.levels)
 
+    def spread_starts_in_center_order(self) -> np.ndarray:
+        """Where the centers' spread level searches start, in the order of ``centers`` (empty
+        without a spread step)."""
+        return self._in_center_order(self.spread_starts) if len(self.spread_starts) else self.spread_starts
+
     def spread_levels_in_center_order(self) -> np.ndarray:
-        """The centers' spread levels, in the order of ``centers`` (empty without a spread step)."""
-        return self._in_center_order(self.spread_levels) if len(self.spread_levels) else self.spread_levels
+        """The centers' spread levels ``L'_i``, in the order of ``centers``, once :meth:`spread` has run.
+
+        Raises
+        ------
+        RuntimeError
+            Before :meth:`spread`.
+        """
+        if self.spread_levels is None:
+            raise RuntimeError("the spread levels are settled by the spread walk: call spread() first")
+        return self._in_center_order(self.spread_levels)
 
     def _capacity(self) -> int:
         # chunk buffers of a walk on any level: its ranges, cut into chunks of CHUNK
@@ -688,9 +751,9 @@ class SampledBalls:
         nothing_f = np.zeros(0)
         nothing_i = np.zeros(0, dtype=np.int64)
         run_tasks(_walk_kernel, bounds, workers, (
-            0, nothing_i, nothing_i, *self._centers_xyz, self._own, self.levels, own_bins, stacked,
-            np.zeros((1, 1), dtype=np.int64), nothing_f, nothing_f, 0.0, 0.0, False, self.radius, self._kernel_stack(),
-            self._capacity(),
+            0, nothing_i, nothing_i, nothing_i, *self._centers_xyz, self._own, self.levels, own_bins, stacked,
+            np.zeros((1, 1), dtype=np.int64), nothing_f, nothing_f, 0.0, 0.0, False, 0, self.radius,
+            self._kernel_stack(), self._capacity(),
         ), per_worker=(partial,))  # fmt: skip
         return partial.sum(axis=0)
 
@@ -719,13 +782,13 @@ class SampledBalls:
         den = np.empty(c, dtype=np.int64)
         bounds, workers = task_bounds(c)
         run_tasks(_walk_kernel, bounds, workers, (
-            1, num, den, *self._centers_xyz, self._own, self.levels, own_bins, stacked, fixed, np.zeros(0),
-            np.zeros(0), 0.0, 0.0, False, self.radius, self._kernel_stack(), self._capacity(),
+            1, num, den, np.zeros(0, dtype=np.int64), *self._centers_xyz, self._own, self.levels, own_bins, stacked,
+            fixed, np.zeros(0), np.zeros(0), 0.0, 0.0, False, 0, self.radius, self._kernel_stack(), self._capacity(),
         ), per_worker=(np.zeros((workers, 1, 1), dtype=np.int64),))  # fmt: skip
         return self._in_center_order(np.ldexp(num.astype(np.float64), -bits) / den)
 
     def spread(self, values, sigma, value_bound=None) -> np.ndarray:
-        """``G`` of step 6 at the centers (in the order of ``centers``).
+        """``G`` of step 6 at the centers (in the order of ``centers``); sets :attr:`spread_levels`.
 
         Parameters
         ----------
@@ -742,7 +805,7 @@ class SampledBalls:
         """
 
         values = np.asarray(values, dtype=np.float64)
-        bound = count_bound(self.sizes, self.neighbors)
+        bound = spread_count_bound(self.sizes, self.neighbors)
         value_bits = fixed_point_bits(float(np.abs(values).max()) if value_bound is None else value_bound, bound)
         weight_bits = fixed_point_bits(1.0, bound)
         sigma = float(sigma)
@@ -753,13 +816,15 @@ class SampledBalls:
         c = len(self.order)
         num = np.empty(c, dtype=np.int64)
         den = np.empty(c, dtype=np.int64)
+        chosen = np.empty(c, dtype=np.int64)
         bounds, workers = task_bounds(c)
         nothing = np.zeros(0, dtype=np.int32)
         run_tasks(_walk_kernel, bounds, workers, (
-            2, num, den, *self._centers_xyz, self._own, self.spread_levels, nothing, nothing,
+            2, num, den, chosen, *self._centers_xyz, self._own, self.spread_starts, nothing, nothing,
             np.zeros((1, 1), dtype=np.int64), scaled, own_scaled, neg_inv2, math.ldexp(1.0, weight_bits), polynomial,
-            self.spread_radius, self._kernel_stack(), self._capacity(),
+            self.neighbors, self.spread_radius, self._kernel_stack(), self._capacity(),
         ), per_worker=(np.zeros((workers, 1, 1), dtype=np.int64),))  # fmt: skip
+        self.spread_levels = chosen
         own = values[self.order]
         out = (own + np.ldexp(num.astype(np.float64), -value_bits)) / (1.0 + np.ldexp(den.astype(np.float64), -weight_bits))
         return self._in_center_order(out)

@@ -366,7 +366,7 @@ def histogram_task(task: TileTask) -> np.ndarray:
     if task.settings.neighbors is not None:
         points, index, n_core = _tile_points(task)
         balls = _sampled_balls(task, points, index, n_core, levels=False)
-        np.concatenate([balls.levels_in_center_order(), balls.spread_levels_in_center_order()]).astype(np.int8).tofile(
+        np.concatenate([balls.levels_in_center_order(), balls.spread_starts_in_center_order()]).astype(np.int8).tofile(
             tile_paths(task.work, task.tile)["levels"]
         )
         return balls.histogram(task.point_bins(index), task.bins)
