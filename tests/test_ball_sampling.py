@@ -8,7 +8,7 @@ ball, the level the smallest that fits.
 
 import numpy as np
 import pytest
-from sampled_twin import ball_pairs, center_levels, levels_twin, sampled_regional, splitmix64
+from sampled_twin import ball_pairs, center_levels, levels_twin, sample, sampled_regional, splitmix64
 
 from cchsal import synthetic
 from cchsal.ball_sampling import (
@@ -196,6 +196,34 @@ def test_sampled_regional_is_its_definition(m, spread):
             assert (details["spread_levels"] > details["spread_starts"]).any()
     # the sums: each term rounded once to 2^-s (s >= 30 here), a few ulps of float64 besides
     np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9 * want.max())
+
+
+@pytest.mark.parametrize("m", [8, 40])
+def test_spread_on_a_ball_wider_than_two_sigma_is_its_definition(m):
+    # a spread ball of 3 sigma: the weights come from numpy's exp (no polynomial), and the
+    # walk counts the ball with the ball test; the spread's level starts two below the level
+    # for ceil(m / 4) on the spread's own ball, which is not the CCH ball here
+    from cchsal.ball_sampling import SampledBalls
+
+    points, _ = cloud(1200, seed=m)
+    n, r, sigma = len(points), 0.08, 0.04
+    spread_radius = 3 * sigma
+    values = np.random.default_rng(m).random(n)
+    balls = SampledBalls(points, np.arange(n), r, spread_radius, m, level_sizes(n, 0))
+    got = balls.spread(values, sigma)
+    levels = levels_twin(n)
+    pairs = list(ball_pairs(points, spread_radius))
+    start = np.maximum(sample(pairs, n, levels, (m + 3) // 4)[3] - 2, 0)
+    i, j, d, level = sample(pairs, n, levels, m, start)
+    np.testing.assert_array_equal(balls.spread_starts_in_center_order(), start)
+    np.testing.assert_array_equal(balls.spread_levels_in_center_order(), level)
+    g = np.exp(-d / (2 * sigma * sigma))
+    weight = np.exp2(level)
+    want = (values + weight * np.bincount(i, weights=g * values[j], minlength=n)) / (
+        1 + weight * np.bincount(i, weights=g, minlength=n)
+    )
+    np.testing.assert_allclose(got, want, rtol=1e-9)
+    assert np.bincount(i, minlength=n).max() <= m
 
 
 def test_sampled_regional_with_every_ball_in_m_is_the_exact_one():

@@ -535,76 +535,75 @@ def _walk_kernel(
     for c in range(start, stop):
         px, py, pz = cx[c], cy[c], cz[c]
         level = levels[c]
-        self_in = own[c] >= level  # the center is a point of its level: walked, then taken out
-        grid = _level_grid(stack, level)
-        n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi) if mode != 2 else 0  # the spread walks in _spread_sums
-        if mode == 0:
-            b_i = own_bins[c]
-            row = hist[b_i]
-            step = np.int64(1) << level
-            for t in range(n_chunks):
-                m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
-                b = stacked_bins[lo[t]:hi[t]]
-                for q in range(m):
-                    row[np.uint32(b[q])] += inside[q] * step
-            if self_in:
-                row[b_i] -= step
-            row[b_i] += 1
-        elif mode == 1:
-            b_i = own_bins[c]
-            row = table[b_i]
-            total = 0
-            count = 0
-            for t in range(n_chunks):
-                m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
-                b = stacked_bins[lo[t]:hi[t]]
-                for q in range(m):
-                    e = inside[q]
-                    total += row[np.uint32(b[q])] * e
-                    count += e
-            if self_in:
-                total -= row[b_i]
-                count -= 1
-            num[c] = row[b_i] + (total << level)
-            den[c] = 1 + (count << level)
-        else:
-            # levels[c] is the search's start (step 6): its share of the ball is walked; if it
-            # holds more than ``bound`` points besides the center, the level is the first
-            # coarser one that holds at most ``bound`` (from the counts), walked instead
-            while True:
-                grid = _level_grid(stack, level)
-                n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi)
-                a = 0
-                d = 0
-                found = 0  # every weight in the ball is at least exp(-2) (polynomial), every other one 0
+        while True:  # once, but for a spread ball whose share at levels[c] holds more than ``bound``
+            self_in = own[c] >= level  # the center is a point of its level: walked, then taken out
+            grid = _level_grid(stack, level)
+            n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi)
+            if mode == 0:
+                b_i = own_bins[c]
+                row = hist[b_i]
+                step = np.int64(1) << level
                 for t in range(n_chunks):
-                    m = weights_chunk(grid, lo[t], hi[t], px, py, pz, r2, neg_inv2, polynomial, weights)
-                    v = scaled[lo[t]:hi[t]]
+                    m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
+                    b = stacked_bins[lo[t]:hi[t]]
                     for q in range(m):
-                        w = weights[q]
-                        a += np.int64(np.rint(w * v[q]))
-                        d += np.int64(np.rint(w * weight_scale))
-                        found += w > 0.0
-                if not polynomial:  # numpy's exp may underflow inside the ball: the ball test counts
-                    found = 0
-                    for t in range(n_chunks):
-                        m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
-                        for q in range(m):
-                            found += inside[q]
-                self_in = own[c] >= level
-                if found - self_in <= bound:
-                    break
+                        row[np.uint32(b[q])] += inside[q] * step
+                if self_in:
+                    row[b_i] -= step
+                row[b_i] += 1
+                break
+            if mode == 1:
+                b_i = own_bins[c]
+                row = table[b_i]
+                total = 0
+                count = 0
+                for t in range(n_chunks):
+                    m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
+                    b = stacked_bins[lo[t]:hi[t]]
+                    for q in range(m):
+                        e = inside[q]
+                        total += row[np.uint32(b[q])] * e
+                        count += e
+                if self_in:
+                    total -= row[b_i]
+                    count -= 1
+                num[c] = row[b_i] + (total << level)
+                den[c] = 1 + (count << level)
+                break
+            # mode 2: levels[c] is where the spread's level search starts (step 6); the walk
+            # counts the points it reads, and a share holding more than ``bound`` besides the
+            # center is counted by level and the first coarser level that fits walked instead
+            a = 0
+            d = 0
+            found = 0  # polynomial: every weight in the ball is at least exp(-2), every other one 0
+            for t in range(n_chunks):
+                m = weights_chunk(grid, lo[t], hi[t], px, py, pz, r2, neg_inv2, polynomial, weights)
+                v = scaled[lo[t]:hi[t]]
+                for q in range(m):
+                    w = weights[q]
+                    a += np.int64(np.rint(w * v[q]))
+                    d += np.int64(np.rint(w * weight_scale))
+                    found += w > 0.0
+            if not polynomial or found - self_in > bound:
+                # numpy's exp may underflow inside the ball: the ball test counts
                 counts[:] = 0
-                _count_levels(stack, level, px, py, pz, radius, r2, counts, np.int64(1) << 62, lo, hi, inside)
-                level += 1
-                while _at_least(counts, level, own[c]) > bound:
+                for t in range(n_chunks):
+                    m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
+                    lv = stack.levels[lo[t]:hi[t]]
+                    for q in range(m):
+                        counts[lv[q]] += inside[q]
+                if _at_least(counts, level, own[c]) > bound:
                     level += 1
+                    while _at_least(counts, level, own[c]) > bound:
+                        level += 1
+                    continue
             if self_in:  # the center's own terms, at weight 1 (d2 = 0)
                 a -= np.int64(np.rint(own_scaled[c]))
                 d -= own_den
             num[c] = a << level
             den[c] = d << level
             chosen[c] = level
+            break
     return 0
 
 

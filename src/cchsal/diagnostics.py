@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from cchsal._validate import as_faces, as_points
-from cchsal.neighbors import check_radius, neighbor_counts
+from cchsal.neighbors import check_radius
 
 #: Share of exactly-zero saliency values above which the field is reported as (almost) empty.
 ZERO_SHARE = 0.99
@@ -24,8 +24,9 @@ FLAT_TOLERANCE = 1e-9
 #: large: the balls then hold whole parts of the model (the default radius, 4 % of the
 #: bounding-box diagonal, swallows each part of an input whose parts lie far apart).
 CROWDED_SHARE = 0.25
-#: Points sampled to estimate ball occupancy (a grid walk each: milliseconds).
-BALL_SAMPLE = 2000
+#: Points sampled to estimate ball occupancy (a KD-tree query each: a share of 1,000 balls is
+#: known to about 1.6 % (one standard deviation), far finer than the thresholds need).
+BALL_SAMPLE = 1000
 
 
 def shape_warnings(points, faces=None) -> list[str]:
@@ -79,15 +80,19 @@ def ball_warnings(points, radius, *, rng=0) -> list[str]:
     -------
     list of str
     """
+    from scipy.spatial import cKDTree
+
     points = as_points(points)
     radius = check_radius(radius)
     if len(points) < 2:
         return ["a single point: every ball holds only itself and saliency is zero"]
     generator = np.random.default_rng(rng)
     sample = points[generator.choice(len(points), size=min(BALL_SAMPLE, len(points)), replace=False)]
-    # the row grid of cchsal.neighbors, not a KD-tree: its build is a sort (0.3 s at 1M points,
-    # the tree's 1.1 s was a tenth of the whole default saliency run)
-    counts = neighbor_counts(sample, radius, points)
+    # a sliding-midpoint tree without the compact node boxes builds in about half the time of
+    # scipy's default (balanced, compact: 1.1 s of a 12 s default run at 1M points), and
+    # scipy's, unlike cchsal.neighbors' grid, adds no kernel to compile on a first run
+    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
+    counts = tree.query_ball_point(sample, radius, return_length=True)
     lonely = float(np.mean(counts <= 1))
     if lonely >= LONELY_SHARE:
         return [

@@ -44,7 +44,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = [
-    "CHUNK", "SLACK", "Grid", "ball_chunks", "ball_ranges", "chunk_buffers", "forward_chunks", "forward_ranges", "gaussian_weight",
+    "CHUNK", "GRID_FIELDS", "SLACK", "Grid", "ball_chunks", "ball_ranges", "chunk_buffers", "forward_chunks", "forward_ranges", "gaussian_weight",
     "inside_chunk", "point", "range_buffers", "squared_distance", "weights_chunk",
 ]
 
@@ -69,6 +69,10 @@ class Grid(NamedTuple):
     cell: float
     ny: int
     nz: int
+
+
+#: The names of :class:`Grid`'s fields, in order.
+GRID_FIELDS = Grid._fields
 
 
 @njit(cache=True, inline="always")
