@@ -385,6 +385,93 @@ def test_thread_executor_runs_tasks_at_once_on_their_share_of_the_cores():
         executor.close()
 
 
+def test_thread_executor_sum_drops_each_part_once_added():
+    """The partial histograms (k x k int64, 76 MB each at 10^8 points) were all held until the
+    last tile ended: 56 tiles, 4 GB of the run's peak RSS. Task 2 waits for part 0 to be gone."""
+    import threading
+    import weakref
+
+    executor = executors.ThreadExecutor(1)
+    parts = {}
+    freed = {}
+
+    def task(i):
+        if i >= 2:
+            gone = threading.Event()
+            for _ in range(2000):  # up to 20 s: the driver adds a part within its 0.1 s poll
+                if parts[i - 2]() is None:
+                    gone.set()
+                    break
+                threading.Event().wait(0.01)
+            freed[i] = gone.is_set()
+        part = np.full((3, 3), i, dtype=np.int64)
+        parts[i] = weakref.ref(part)
+        return part
+
+    try:
+        total = executor.sum(task, range(4))
+    finally:
+        executor.close()
+    assert total.tolist() == [[6] * 3] * 3
+    assert freed == {2: True, 3: True}
+
+
+def test_read_at_is_fancy_indexing_chunk_by_chunk(tmp_path):
+    rng = np.random.default_rng(4)
+    values = rng.normal(size=1000)
+    path = tmp_path / "values.npy"
+    np.save(path, values)
+    for chunk in (1, 7, 1000, 1 << 20):
+        for index in (rng.integers(0, 1000, 300), np.array([999, 0, 0, 999]), np.zeros(0, dtype=np.int64), np.arange(1000)):
+            assert np.array_equal(tasks.read_at(path, index, chunk=chunk), values[index])
+    np.save(path, values.astype(np.float32))
+    with pytest.raises(ValueError, match="not a float64 array"):
+        tasks.read_at(path, np.array([1]))
+
+
+def test_a_cancelled_curvature_task_stops_at_its_next_fit_task(tmp_path, monkeypatch):
+    """An interrupted tiled run stops a tile's default curvature (the quadric fits of its
+    core, in run_tasks) at the next task: nothing is written for the tile. Without the
+    cancel event the same tile runs every one of its tasks."""
+    import threading
+
+    from cchsal import curvature as curvature_module
+    from cchsal._threads import run_cancellable
+    from cchsal.tiling.tile_curvature import curvature_task
+
+    rng = np.random.default_rng(8)
+    points = rng.normal(size=(40_000, 3))
+    points /= np.linalg.norm(points, axis=1)[:, None]
+    source = tiling.PointSource(points)
+    scan = engine._scan(source, None, 10_000, None)
+    layout = plan_layout(1, len(points), 1, scan.lo, scan.hi, scan.sample, 0.1, "balanced")
+    counts = tasks.write_tiles(source, layout, str(tmp_path), 10_000)
+    fit = tasks.TileCurvature(mode="radius", size=0.05, refit_neighbors=10, centroid=(0.0, 0.0, 0.0), anchor=(20.0, -1.0, -1.0))
+    task = tasks.TileTask(
+        tile=0, work=str(tmp_path), rectangle=layout.rectangle(0), axes=layout.axes, n_core=int(counts[0, 0]),
+        n_halo=int(counts[0, 1]), settings=CCHSettings(radius=0.1, bins=4), curvature_path="", threads=None,
+        halo_width=0.1, curvature=fit,
+    )  # fmt: skip
+    kernel = curvature_module._quadric_ball
+    calls = []
+    cancel = threading.Event()
+
+    def counted(*arguments):
+        calls.append(arguments[0])
+        cancel.set()
+        kernel(*arguments)
+
+    monkeypatch.setattr(curvature_module, "_quadric_ball", counted)
+    with pytest.raises(KeyboardInterrupt, match="cancelled"):
+        run_cancellable(cancel, curvature_task, task)
+    assert not os.path.exists(tasks.tile_paths(str(tmp_path), 0)["curvature"])
+    stopped = len(calls)
+    calls.clear()
+    run_cancellable(threading.Event(), curvature_task, task)
+    assert os.path.exists(tasks.tile_paths(str(tmp_path), 0)["curvature"])
+    assert stopped <= numba.get_num_threads() < len(calls)  # the tasks under way, of all of them
+
+
 def test_default_local_run_is_threads_and_bit_identical(cloud):
     points, curvature, histogram, saliency = cloud
     result = tiled_cch(points, curvature, radius=RADIUS, tiles=4, n_workers=2, method="cch-paper")

@@ -407,6 +407,8 @@ def tiled_cch(
             refits, global_refits, curvature_range = _curvature_pass(run, src, scan, plan, curvature_all, chunk_size)
             timings["curvature"] = time.perf_counter() - t0
         curvature_all.flush()
+        # the tasks read the file; its pages, all touched by the scatter, leave this process's RSS
+        del curvature_all
 
         t0 = time.perf_counter()
         bounds = _quantization_bounds(run, curvature_range, chunk_size)
@@ -433,7 +435,7 @@ def tiled_cch(
             target = None
         timings["assemble"] = time.perf_counter() - t0
         timings["total"] = time.perf_counter() - started
-        kept_curvature = np.array(curvature_all) if (out is None and target is not None) else None
+        kept_curvature = np.load(run.curvature_path) if (out is None and target is not None) else None
         return TiledResult(
             saliency=target, curvature=kept_curvature, histogram=histogram, method=method, n_points=n,
             radius=settings.radius, bins=settings.bins, bounds=(float(bounds[0]), float(bounds[1])),

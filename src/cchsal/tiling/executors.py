@@ -478,30 +478,54 @@ class ThreadExecutor:
     def _submit(self, fn, *args, **kwargs):
         return self._pool.submit(run_cancellable, self._cancel, fn, *args, **kwargs)
 
-    def _results(self, futures):
+    def _completed(self, futures):
+        """Yield ``(position, result)`` of each task as it ends (a task's error raised at once).
+
+        No reference to a task's future or result stays here once it is yielded: the
+        caller decides how long a result lives.
+        """
         from concurrent.futures import FIRST_EXCEPTION, wait
 
-        pending = set(futures)
+        pending = {future: position for position, future in enumerate(futures)}
+        del futures
         try:
             while pending:
-                done, pending = wait(pending, timeout=self.POLL, return_when=FIRST_EXCEPTION)
+                done, _ = wait(pending, timeout=self.POLL, return_when=FIRST_EXCEPTION)
                 for future in done:
                     if future.exception() is not None:
                         raise future.exception()
+                while done:
+                    future = done.pop()
+                    item = (pending.pop(future), future.result())
+                    future = None
+                    yield item
+                    item = None
         except BaseException:
             self._cancel.set()
             raise
-        return [future.result() for future in futures]
 
     def map(self, fn, items, **kwargs):
         """``[fn(item, **kwargs) for item in items]``, ``n_workers`` at a time."""
-        return self._results([self._submit(fn, item, **kwargs) for item in items])
+        futures = [self._submit(fn, item, **kwargs) for item in items]
+        results = [None] * len(futures)
+        for position, result in self._completed(futures):
+            results[position] = result
+        return results
 
     def sum(self, fn, items):
-        """The sum of ``fn(item)`` over the items (int64 arrays)."""
+        """The sum of ``fn(item)`` over the items (int64 arrays), added up as the tasks end.
+
+        Each part is dropped once added: a tiled run's partial histograms are k x k int64
+        (76 MB each at 10^8 points), and holding all of them (one per tile) cost gigabytes.
+        The sum is exact in integers, so the order of the parts does not matter.
+        """
         total = None
-        for part in self._results([self._submit(fn, item) for item in items]):
-            total = part if total is None else sum_arrays(total, part)
+        for _, part in self._completed([self._submit(fn, item) for item in items]):
+            if total is None:
+                total = sum_arrays(part)
+            else:
+                total += part
+            del part  # not held while the next task runs
         return total
 
     def broadcast(self, value):

@@ -101,6 +101,42 @@ def read_raw(path, dtype, columns=None) -> np.ndarray:
     return data.reshape(-1, columns) if columns else data
 
 
+#: Values per read of :func:`read_at` (8 MB of float64).
+READ_VALUES = 1 << 20
+
+
+def read_at(path, index, *, chunk: int = READ_VALUES) -> np.ndarray:
+    """``values[index]`` of a float64 ``.npy`` of per-point values, read chunk by chunk.
+
+    A tile's points are spread over the whole input order, so its indices reach nearly
+    every page of the file: through a memory map, all of it (0.8 GB at 10^8 points) would
+    become resident in this process, once per task running. Read in index order, a chunk
+    at a time, only ``chunk`` values are held besides the result.
+    """
+    index = np.asarray(index, dtype=np.int64)
+    order = np.argsort(index, kind="stable")
+    wanted = index[order]
+    out = np.empty(len(index))
+    with open(path, "rb") as handle:
+        version = np.lib.format.read_magic(handle)
+        shape, fortran, dtype = (
+            np.lib.format.read_array_header_1_0(handle) if version == (1, 0) else np.lib.format.read_array_header_2_0(handle)
+        )
+        if dtype != np.float64 or len(shape) != 1 or (len(wanted) and not 0 <= wanted[0] <= wanted[-1] < shape[0]):
+            raise ValueError(f"{path}: not a float64 array of per-point values covering indices {wanted[:1]}..{wanted[-1:]}")
+        offset = handle.tell()
+        at = 0
+        while at < len(wanted):
+            start = int(wanted[at])
+            stop = min(shape[0], start + chunk)
+            end = int(np.searchsorted(wanted, stop, side="left"))
+            handle.seek(offset + 8 * start)
+            block = np.fromfile(handle, dtype=np.float64, count=stop - start)
+            out[order[at:end]] = block[wanted[at:end] - start]
+            at = end
+    return out
+
+
 @dataclass(frozen=True)
 class TileCurvature:
     """How a tile fits ``curvature="auto"`` (:func:`cchsal.tiling.tile_curvature.curvature_task`).
@@ -185,13 +221,8 @@ class TileTask:
         return np.flatnonzero(owners > self.tile)
 
     def point_values(self, path, index):
-        """Values of a per-point ``.npy`` at these input indices (read in index order)."""
-        values = np.load(path, mmap_mode="r")
-        # reading in index order touches each page of the memory map once
-        order = np.argsort(index, kind="stable")
-        out = np.empty(index.shape[0])
-        out[order] = values[index[order]]
-        return out
+        """Values of a per-point ``.npy`` at these input indices (:func:`read_at`)."""
+        return read_at(path, index)
 
     def point_bins(self, index):
         """Bins of the points of these input indices, with the task's global bounds."""
