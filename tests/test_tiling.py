@@ -416,6 +416,31 @@ def test_thread_executor_sum_drops_each_part_once_added():
     assert freed == {2: True, 3: True}
 
 
+def test_the_scan_keeps_no_chunk_alive():
+    """The scan's samples were strided views of the chunks: every chunk stayed in memory until
+    the end of the scan (2.4 GB of a 10^8-point LAZ's chunks)."""
+    import weakref
+
+    points = np.random.default_rng(2).random((10_000, 3))
+    alive = []
+
+    class Source:
+        n = len(points)
+
+        def chunks(self, size):
+            refs = []
+            for start in range(0, self.n, size):
+                block = points[start : start + size].copy()
+                refs.append(weakref.ref(block))
+                yield start, block
+                del block  # the scan's loop still holds this chunk: the earlier ones must be gone
+                alive.append(sum(ref() is not None for ref in refs[:-1]))
+
+    scan = engine._scan(Source(), None, 1_000, None, 7)
+    assert max(alive) == 0  # each chunk freed once the next is read
+    assert np.array_equal(scan.sample, points) and np.array_equal(scan.spacing_sample, points[::7])
+
+
 def test_read_at_is_fancy_indexing_chunk_by_chunk(tmp_path):
     rng = np.random.default_rng(4)
     values = rng.normal(size=1000)

@@ -192,9 +192,10 @@ def _scan(source, given, chunk_size, curvature_out, spacing_stride=None) -> _Sca
         lo = np.minimum(lo, block.min(axis=0))
         hi = np.maximum(hi, block.max(axis=0))
         total += block.sum(axis=0)
-        sample.append(block[(-start) % stride :: stride])
+        # copies: a strided view would keep its whole chunk alive (2.4 GB of chunks at 10^8 points)
+        sample.append(block[(-start) % stride :: stride].copy())
         if spacing_stride is not None:
-            spacing.append(block[(-start) % spacing_stride :: spacing_stride])
+            spacing.append(block[(-start) % spacing_stride :: spacing_stride].copy())
         if given is not None:
             values = given.block(start, start + len(block))
             finite = np.isfinite(values)
