@@ -77,7 +77,7 @@ from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points
 from cchsal.neighbors import build_grid, check_radius
 from cchsal.smooth import SMOOTH_CUTOFF, fixed_point_bits
-from cchsal.walk import CHUNK, Grid, ball_chunks, chunk_buffers, inside_chunk, weights_chunk
+from cchsal.walk import CHUNK, Grid, GridFields, ball_chunks, chunk_buffers, inside_chunk, weights_chunk
 
 __all__ = [
     "AUTO_NEIGHBORS", "LEVEL_ROW_RADII", "LevelStack", "MAX_LEVEL", "SPREAD_LEVEL_OFFSET", "SampledBalls", "Stack",
@@ -257,7 +257,7 @@ LEVEL_ROW_RADII = 1.0
 
 
 @dataclass(frozen=True)
-class LevelStack:
+class LevelStack(GridFields):
     """The row grids of the levels ``0..top`` of a set of points, stacked into one set of arrays.
 
     Level ``L``'s grid (the points with ``l_j >= L``, in the row order of the whole grid)
@@ -272,40 +272,32 @@ class LevelStack:
         The ball radius the grids serve.
     top : int
         The coarsest level (:func:`top_level`).
-    xs, ys, zs : (T,) float64
+    stacked : cchsal.walk.Grid
+        Every level's points (``xs``, ``ys``, ``zs``) and row tables (``row_keys``,
+        ``row_start``, ``dense_rows``) one after the other, and the row geometry
+        (``origin_y``, ``origin_z``, ``cell``, ``ny``, ``nz``) that every level shares; its
+        fields are also attributes of the stack.
     rows : (T,) int64
         The row, in the points the stack was built from, of every stacked point.
     levels : (T,) int64
         The level ``l_j`` of every stacked point.
     point_start, key_start, row_start_start, dense_start : (top + 2,) int64
-    row_keys, row_start, dense_rows : int64
-    origin_y, origin_z, cell : float
-    ny, nz : int
-        The row geometry, shared by every level.
     max_ranges : int
         Range buffer size of a walk of radius ``radius`` on any level.
     """
 
     radius: float
     top: int
-    xs: np.ndarray
-    ys: np.ndarray
-    zs: np.ndarray
+    stacked: Grid
     rows: np.ndarray
     levels: np.ndarray
     point_start: np.ndarray
     key_start: np.ndarray
     row_start_start: np.ndarray
     dense_start: np.ndarray
-    row_keys: np.ndarray
-    row_start: np.ndarray
-    dense_rows: np.ndarray
-    origin_y: float
-    origin_z: float
-    cell: float
-    ny: int
-    nz: int
     max_ranges: int
+
+    GRID_ATTRIBUTE = "stacked"
 
     @property
     def n_stacked(self) -> int:
@@ -383,11 +375,12 @@ def build_levels(points, levels, radius, top: int) -> LevelStack:
     stacked["row_start"] = np.concatenate(row_start_parts)
     stacked["dense_rows"] = np.concatenate(dense_parts) if dense_parts else np.zeros(0, dtype=np.int64)
     starts["point"] = point_start
+    arrays = Grid(stacked["xs"], stacked["ys"], stacked["zs"], stacked["row_keys"], stacked["row_start"],
+                  stacked["dense_rows"], grid.origin_y, grid.origin_z, grid.cell, grid.ny, grid.nz)  # fmt: skip
     return LevelStack(
-        radius=radius, top=top, **stacked,
+        radius=radius, top=top, stacked=arrays, rows=stacked["rows"], levels=stacked["levels"],
         **{f"{name}_start" if name != "row_start" else "row_start_start": np.array(value, dtype=np.int64)
            for name, value in starts.items()},
-        origin_y=grid.origin_y, origin_z=grid.origin_z, cell=grid.cell, ny=grid.ny, nz=grid.nz,
         max_ranges=grid.max_ranges(),
     )  # fmt: skip
 
@@ -420,34 +413,29 @@ def resolve_neighbors(neighbors):
 
 
 class Stack(NamedTuple):
-    """What the kernels read of a :class:`LevelStack`, as one argument (numba types it by its fields)."""
+    """What the kernels read of a :class:`LevelStack`, as one argument (numba types it by its fields).
 
-    xs: np.ndarray
-    ys: np.ndarray
-    zs: np.ndarray
+    ``stacked`` is a :class:`cchsal.walk.Grid` of every level's arrays one after the other;
+    level ``L``'s row tables are the slices ``key_start``, ``row_start_start`` and
+    ``dense_start`` give, and ``levels`` the level ``l_j`` of every stacked point.
+    """
+
+    stacked: Grid
     levels: np.ndarray
-    row_keys: np.ndarray
-    row_start: np.ndarray
-    dense_rows: np.ndarray
     key_start: np.ndarray
     row_start_start: np.ndarray
     dense_start: np.ndarray
-    origin_y: float
-    origin_z: float
-    cell: float
-    ny: int
-    nz: int
 
 
 @njit(cache=True, inline="always")
 def _level_grid(stack, level):
     # level ``level``'s grid as a cchsal.walk.Grid: views of the stacked arrays
     return Grid(
-        stack.xs, stack.ys, stack.zs,
-        stack.row_keys[stack.key_start[level]:stack.key_start[level + 1]],
-        stack.row_start[stack.row_start_start[level]:stack.row_start_start[level + 1]],
-        stack.dense_rows[stack.dense_start[level]:stack.dense_start[level + 1]],
-        stack.origin_y, stack.origin_z, stack.cell, stack.ny, stack.nz,
+        stack.stacked.xs, stack.stacked.ys, stack.stacked.zs,
+        stack.stacked.row_keys[stack.key_start[level]:stack.key_start[level + 1]],
+        stack.stacked.row_start[stack.row_start_start[level]:stack.row_start_start[level + 1]],
+        stack.stacked.dense_rows[stack.dense_start[level]:stack.dense_start[level + 1]],
+        stack.stacked.origin_y, stack.stacked.origin_z, stack.stacked.cell, stack.stacked.ny, stack.stacked.nz,
     )  # fmt: skip
 
 
@@ -719,8 +707,7 @@ class SampledBalls:
 
     def _kernel_stack(self):
         s = self.stack
-        return Stack(s.xs, s.ys, s.zs, s.levels, s.row_keys, s.row_start, s.dense_rows, s.key_start,
-                     s.row_start_start, s.dense_start, s.origin_y, s.origin_z, s.cell, s.ny, s.nz)  # fmt: skip
+        return Stack(s.stacked, s.levels, s.key_start, s.row_start_start, s.dense_start)
 
     def _in_center_order(self, values):
         # values[t] belongs to self.order[t] = self.centers[self._perm[t]]

@@ -32,7 +32,7 @@ from numba import njit
 
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import MAX_COORDINATE, as_points, positive, positive_int
-from cchsal.walk import CHUNK, GRID_FIELDS, SLACK, Grid, ball_chunks, ball_ranges, chunk_buffers, inside_chunk, squared_distance
+from cchsal.walk import CHUNK, SLACK, Grid, GridFields, ball_chunks, ball_ranges, chunk_buffers, inside_chunk, squared_distance
 from cchsal.defaults import MAX_PAIRS
 
 #: Rows per radius along y and z. 2 (h = r/2) measured fastest on bunny samples: 1 visits
@@ -46,7 +46,7 @@ _DENSE_TABLE_FACTOR = 4
 
 
 @dataclass(frozen=True)
-class RadiusGrid:
+class RadiusGrid(GridFields):
     """Neighbor points sorted into (y, z) rows, walked by :mod:`cchsal.walk`.
 
     Attributes
@@ -78,11 +78,7 @@ class RadiusGrid:
     order: np.ndarray
     kernel: Grid
 
-    def __getattr__(self, name):
-        # xs, ys, zs, row_keys, ...: the fields of the kernel's walk.Grid
-        if name in GRID_FIELDS:
-            return getattr(self.kernel, name)
-        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+    GRID_ATTRIBUTE = "kernel"
 
     @property
     def n_points(self) -> int:

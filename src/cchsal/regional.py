@@ -42,83 +42,17 @@ Gaussian filter of the spread step).
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values
+from cchsal.ball_sums import table_ball_sums
 from cchsal.ball_sampling import AUTO_NEIGHBORS, MAX_LEVEL, SampledBalls, check_neighbors, check_seed, point_levels
 from cchsal.cch import quantize, self_histogram
 from cchsal.defaults import CLIP_PERCENTILES, SPREAD_FRACTION
 from cchsal.neighbors import RadiusGrid, build_grid, check_radius
 from cchsal.settings import CCHSettings, settings_or_options
 from cchsal.smooth import center_positions, count_bound_of, fixed_point_bits, gaussian_smooth
-from cchsal.walk import ball_chunks, chunk_buffers, forward_chunks, inside_chunk, point
 
 __all__ = ["cooccurrence_sum", "pair_information", "regional_cch_saliency", "sampled_regional_cch_saliency"]
-
-
-@njit(cache=True, nogil=True)
-def _table_sum_forward_kernel(
-    start, stop, side_sum, side_count, sums, counts, table, transposed, symmetric, sorted_bins, radius, grid, max_chunks,
-):
-    # Integer sums of the fixed-point table over the closed ball of the grid's points at
-    # sorted positions start:stop, and the balls' sizes: each unordered pair once (the
-    # points after the center), credited to both ends: the pair's term row[b_j] =
-    # W[b_i, b_j] to the center, column[b_j] = W[b_j, b_i] to the neighbor, in this
-    # worker's side arrays. Per chunk (cchsal.walk.inside_chunk) the 0/1s into the counts
-    # in a loop of their own (contiguous, it vectorizes), then the gathers; the bins index
-    # the table unsigned (no negative-index wraparound): 0.88x at 300k points, one thread.
-    # Integer sums: the same integers whatever the tasks and threads.
-    lo_buf, hi_buf, inside = chunk_buffers(max_chunks, np.int64)
-    for i in range(start, stop):
-        px, py, pz = point(grid, i)
-        row = table[sorted_bins[i]]
-        column = transposed[sorted_bins[i]]
-        total = row[sorted_bins[i]]  # the center is in its own closed ball
-        count = 1
-        for t in range(forward_chunks(grid, i, radius, lo_buf, hi_buf)):
-            first, end = lo_buf[t], hi_buf[t]
-            m = inside_chunk(grid, first, end, px, py, pz, radius * radius, inside)
-            sc = side_count[first:end]
-            for q in range(m):
-                count += inside[q]
-                sc[q] += inside[q]
-            b = sorted_bins[first:end]
-            ss = side_sum[first:end]
-            if symmetric:  # W[b_i, b_j] = W[b_j, b_i]: one gather
-                for q in range(m):
-                    v = row[np.uint32(b[q])] * inside[q]
-                    total += v
-                    ss[q] += v
-            else:
-                for q in range(m):
-                    total += row[np.uint32(b[q])] * inside[q]
-                    ss[q] += column[np.uint32(b[q])] * inside[q]
-        sums[i] = total
-        counts[i] = count
-    return 0
-
-
-@njit(cache=True, nogil=True)
-def _table_sum_centers_kernel(start, stop, sums, counts, positions, table, sorted_bins, radius, grid, max_chunks):
-    # The centers at positions[start:stop] (``centers=``), each against its whole ball,
-    # chunk by chunk: the integers of the forward walk
-    lo_buf, hi_buf, inside = chunk_buffers(max_chunks, np.int64)
-    for c in range(start, stop):
-        i = positions[c]
-        row = table[sorted_bins[i]]
-        px, py, pz = point(grid, i)
-        total = 0
-        count = 0
-        for t in range(ball_chunks(grid, px, py, pz, radius, lo_buf, hi_buf)):
-            m = inside_chunk(grid, lo_buf[t], hi_buf[t], px, py, pz, radius * radius, inside)
-            b = sorted_bins[lo_buf[t]:hi_buf[t]]
-            for q in range(m):
-                total += row[np.uint32(b[q])] * inside[q]
-                count += inside[q]
-        sums[c] = total
-        counts[c] = count
-    return 0
 
 
 def cooccurrence_sum(
@@ -213,25 +147,9 @@ def cooccurrence_sum(
     count_bound = count_bound_of(count_bound, n)
     bits = fixed_point_bits(float(np.abs(table).max()), count_bound)
     fixed = np.rint(np.ldexp(table, bits)).astype(np.int64)
-    transposed = np.ascontiguousarray(fixed.T)
     positions, rows = center_positions(grid, centers)
-    c_n = positions.shape[0]
-    sums = np.empty(c_n, dtype=np.int64)
-    counts = np.empty(c_n, dtype=np.int64)
-    bounds, workers = task_bounds(c_n)
     sorted_bins = np.ascontiguousarray(bins[grid.order], dtype=np.int32)
-    if centers is None:
-        # the far ends' shares, one row per worker
-        side_sum = np.zeros((workers, n), dtype=np.int64)
-        side_count = np.zeros_like(side_sum)
-        arguments = (sums, counts, fixed, transposed, bool(np.array_equal(fixed, transposed)), sorted_bins, radius,
-                     grid.kernel, grid.max_chunks())
-        run_tasks(_table_sum_forward_kernel, bounds, workers, arguments, per_worker=(side_sum, side_count))
-        sums += side_sum.sum(axis=0)
-        counts += side_count.sum(axis=0)
-    else:
-        arguments = (sums, counts, positions, fixed, sorted_bins, radius, grid.kernel, grid.max_chunks())
-        run_tasks(_table_sum_centers_kernel, bounds, workers, arguments)
+    sums, counts = table_ball_sums(grid, sorted_bins, fixed, positions, every_point=centers is None, radius=radius)
     values = np.ldexp(sums.astype(np.float64), -bits)
     if mean:
         # every count >= 1: the center is in its own closed ball

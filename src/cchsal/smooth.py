@@ -21,12 +21,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points, as_values, positive
+from cchsal.ball_sums import gaussian_ball_sums
 from cchsal.neighbors import RadiusGrid, build_grid
-from cchsal.walk import ball_chunks, chunk_buffers, forward_chunks, point, weights_chunk
 
 __all__ = ["SMOOTH_CUTOFF", "center_positions", "count_bound_of", "fixed_point_bits", "gaussian_smooth"]
 
@@ -83,64 +81,6 @@ def fixed_point_bits(value_bound, count_bound) -> int:
     exponent = math.frexp(value_bound)[1]
     count_bits = (count_bound - 1).bit_length()
     return min(_MAX_BITS, 61 - count_bits - exponent)
-
-
-@njit(cache=True, nogil=True)
-def _smooth_forward_kernel(
-    start, stop, side_num, side_den, num, den, neg_inv2, radius, scaled, weight_scale, polynomial, grid, max_chunks,
-):
-    # Fixed-point sums over every neighbor after the center in the grid's order, for the
-    # centers at sorted positions start:stop: num = sum round(w x scaled[j]), den = sum
-    # round(w x weight_scale). Each unordered pair once, credited to both ends, the far
-    # end's terms in this worker's side arrays. Two steps per chunk: the weights into a
-    # buffer (walk.weights_chunk), then the rounding and the sums (both loops vectorize).
-    # No fastmath: every term is rounded from the same IEEE operations whichever end,
-    # lane or walk computes it; integer sums, so the same integers whatever the tasks and
-    # threads.
-    lo_buf, hi_buf, weights = chunk_buffers(max_chunks, np.float64)
-    for i in range(start, stop):
-        px, py, pz = point(grid, i)
-        a = 0
-        d = 0
-        for t in range(forward_chunks(grid, i, radius, lo_buf, hi_buf)):
-            first, end = lo_buf[t], hi_buf[t]
-            m = weights_chunk(grid, first, end, px, py, pz, radius * radius, neg_inv2, polynomial, weights)
-            v = scaled[first:end]
-            sn = side_num[first:end]
-            sd = side_den[first:end]
-            for q in range(m):
-                e = np.int64(np.rint(weights[q] * weight_scale))
-                a += np.int64(np.rint(weights[q] * v[q]))
-                d += e
-                sn[q] += np.int64(np.rint(weights[q] * scaled[i]))
-                sd[q] += e
-        num[i] = a
-        den[i] = d
-    return 0
-
-
-@njit(cache=True, nogil=True)
-def _smooth_centers_kernel(
-    start, stop, num, den, positions, neg_inv2, radius, scaled, weight_scale, polynomial, grid, max_chunks,
-):
-    # The centers at positions[start:stop] (``centers=``) each against its whole ball, in
-    # the same two steps per chunk; their own terms (w = 1) are taken out again, so the
-    # integers are those of the forward walk
-    lo_buf, hi_buf, weights = chunk_buffers(max_chunks, np.float64)
-    for c in range(start, stop):
-        i = positions[c]
-        px, py, pz = point(grid, i)
-        a = -np.int64(np.rint(scaled[i]))
-        d = -np.int64(np.rint(weight_scale))
-        for t in range(ball_chunks(grid, px, py, pz, radius, lo_buf, hi_buf)):
-            m = weights_chunk(grid, lo_buf[t], hi_buf[t], px, py, pz, radius * radius, neg_inv2, polynomial, weights)
-            v = scaled[lo_buf[t]:hi_buf[t]]
-            for q in range(m):
-                a += np.int64(np.rint(weights[q] * v[q]))
-                d += np.int64(np.rint(weights[q] * weight_scale))
-        num[c] = a
-        den[c] = d
-    return 0
 
 
 def center_positions(grid: RadiusGrid, centers):
@@ -289,21 +229,9 @@ def gaussian_smooth(
     neg_inv2 = -0.5 / (sigma * sigma) if sigma * sigma > 0.0 else -np.inf
     positions, rows = center_positions(grid, centers)
     sorted_values = np.ascontiguousarray(values[grid.order])
-    c_n = positions.shape[0]
-    num = np.empty(c_n, dtype=np.int64)
-    den = np.empty(c_n, dtype=np.int64)
-    bounds, workers = task_bounds(c_n)
-    weighting = (neg_inv2, radius, np.ldexp(sorted_values, value_bits), math.ldexp(1.0, weight_bits),
-                 bool(float(cutoff) <= SMOOTH_CUTOFF and np.isfinite(neg_inv2)), grid.kernel, grid.max_chunks())
-    if centers is None:
-        # the far ends' terms, one row per worker
-        side_num = np.zeros((workers, n), dtype=np.int64)
-        side_den = np.zeros_like(side_num)
-        run_tasks(_smooth_forward_kernel, bounds, workers, (num, den, *weighting), per_worker=(side_num, side_den))
-        num += side_num.sum(axis=0)
-        den += side_den.sum(axis=0)
-    else:
-        run_tasks(_smooth_centers_kernel, bounds, workers, (num, den, positions, *weighting))
+    polynomial = bool(float(cutoff) <= SMOOTH_CUTOFF and np.isfinite(neg_inv2))
+    num, den = gaussian_ball_sums(grid, np.ldexp(sorted_values, value_bits), neg_inv2, math.ldexp(1.0, weight_bits),
+                                  polynomial, positions, every_point=centers is None, radius=radius)  # fmt: skip
     smoothed = (sorted_values[positions] + np.ldexp(num.astype(np.float64), -value_bits)) / (
         1.0 + np.ldexp(den.astype(np.float64), -weight_bits)
     )

@@ -44,7 +44,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = [
-    "CHUNK", "GRID_FIELDS", "SLACK", "Grid", "ball_chunks", "ball_ranges", "chunk_buffers", "forward_chunks", "forward_ranges", "gaussian_weight",
+    "CHUNK", "GRID_FIELDS", "SLACK", "Grid", "GridFields", "ball_chunks", "ball_ranges", "chunk_buffers", "forward_chunks", "forward_ranges", "gaussian_weight",
     "inside_chunk", "point", "range_buffers", "squared_distance", "weights_chunk",
 ]
 
@@ -73,6 +73,18 @@ class Grid(NamedTuple):
 
 #: The names of :class:`Grid`'s fields, in order.
 GRID_FIELDS = Grid._fields
+
+
+class GridFields:
+    """Mixin: the fields of the :class:`Grid` held in the attribute named ``GRID_ATTRIBUTE``
+    read as attributes of the holder (``holder.xs`` is ``holder.<GRID_ATTRIBUTE>.xs``)."""
+
+    GRID_ATTRIBUTE = "grid"
+
+    def __getattr__(self, name):
+        if name in GRID_FIELDS:
+            return getattr(getattr(self, self.GRID_ATTRIBUTE), name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
 
 @njit(cache=True, inline="always")
