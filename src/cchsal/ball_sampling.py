@@ -476,29 +476,28 @@ def _levels_kernel(start, stop, out, cx, cy, cz, own, radius, bound, stack, capa
     r2 = radius * radius
     lo, hi, inside = chunk_buffers(capacity, np.int64)
     counts = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
-    finer = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
     guess = stack.key_start.shape[0] - 2
     for c in range(start, stop):
         px, py, pz, o = cx[c], cy[c], cz[c], own[c]
         s = guess - 1 if guess > 0 else 0
-        counts[:] = 0
-        _count_levels(stack, s, px, py, pz, radius, r2, counts, np.int64(1) << 62, lo, hi, inside)
-        while True:
-            if _at_least(counts, s, o) > bound:
+        whole = True  # the first walk counts every level >= s, the later ones stop early
+        while True:  # one call of the walk, so that it is compiled (inlined) once
+            counts[:] = 0
+            limit = np.int64(1) << 62 if whole else bound + (1 if o >= s else 0)
+            stopped = _count_levels(stack, s, px, py, pz, radius, r2, counts, limit, lo, hi, inside)
+            if whole and _at_least(counts, s, o) > bound:
                 level = s + 1
                 while _at_least(counts, level, o) > bound:
                     level += 1
                 break
+            if stopped:  # level s holds more than the bound (besides the center): s + 1 is the level
+                level = s + 1
+                break
             if s == 0:
                 level = 0
                 break
-            # the level below holds more than the bound (besides the center): s is the level
-            finer[:] = 0
-            if _count_levels(stack, s - 1, px, py, pz, radius, r2, finer, bound + (1 if o >= s - 1 else 0), lo, hi, inside):
-                level = s
-                break
-            s -= 1
-            counts[:] = finer
+            s -= 1  # level s holds at most the bound: the level below decides
+            whole = False
         out[c] = level
         guess = level
     return 0
