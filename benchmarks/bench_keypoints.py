@@ -137,6 +137,7 @@ def main(argv=None) -> int:
     parser.add_argument("--noise", nargs="+", type=float, default=[0.0, 0.002, 0.005, 0.01])
     parser.add_argument("--nms", nargs="+", type=float, default=[3.0, 6.0], help="NMS radii in spacings")
     parser.add_argument("--methods", nargs="+", default=None, help="saliency methods (default: all for clouds)")
+    parser.add_argument("--no-iss", action="store_true", help="leave Open3D's ISS out (minutes per cloud on a busy machine)")
     parser.add_argument("--points", type=int, default=30000)
     parser.add_argument("--count", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
@@ -191,10 +192,11 @@ def main(argv=None) -> int:
                     kp_first = keypoints(first, saliency=field_first, count=args.count, radius=nms * spacing)
                     kp_second = keypoints(second, saliency=field_second, count=args.count, radius=nms * spacing_second)
                     report(f"cchsal:{method} nms {nms:g}", kp_first, kp_second, t_field + time.perf_counter() - t0)
-            t0 = time.perf_counter()
-            kp_first = iss_keypoints(first, spacing, args.count)
-            kp_second = iss_keypoints(second, spacing_second, args.count)
-            report("iss", kp_first, kp_second, time.perf_counter() - t0)
+            if not args.no_iss:
+                t0 = time.perf_counter()
+                kp_first = iss_keypoints(first, spacing, args.count)
+                kp_second = iss_keypoints(second, spacing_second, args.count)
+                report("iss", kp_first, kp_second, time.perf_counter() - t0)
             draw = np.random.default_rng(args.seed)
             report(
                 "random",
