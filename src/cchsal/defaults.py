@@ -71,6 +71,11 @@ SPREAD_FRACTION = 0.5
 #: point spacings. Measured in benchmarks/log/keypoints.md: 3 spacings repeat best at 300 keypoints
 #: per 30k points.
 NMS_RADIUS_SPACINGS = 3.0
+#: Keypoints: the saliency field suppressed when none is given (cchsal.keypoints, `cchsal
+#: keypoints --method`). The paper's CCH: its maxima are single points, and at 3 spacings they
+#: repeat 0.54-0.66 of the time (Tombari's protocol, 0.2 % noise, five models); the regional
+#: CCH's spread makes wide, flat maxima that repeat 0.12-0.41 (benchmarks/log/keypoints.md).
+KEYPOINT_METHOD = "cch-paper"
 #: Evaluation (cchsal.evaluate, `cchsal evaluate --top`): the share of the ground truth's
 #: elements counted as positives (fixated) by AUC and NSS.
 EVALUATE_TOP = 0.2

@@ -39,7 +39,7 @@ import cchsal._optional as extras
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._deprecation import ALIASES, warn
 from cchsal._validate import as_faces, as_points, as_values, from_local_transform, local_frame, positive, positive_int
-from cchsal.defaults import NMS_RADIUS_SPACINGS
+from cchsal.defaults import KEYPOINT_METHOD, NMS_RADIUS_SPACINGS
 from cchsal.neighbors import build_grid, check_pairs, check_radius
 from cchsal.pipeline import saliency as saliency_of
 from cchsal.smooth import gaussian_smooth
@@ -228,7 +228,7 @@ def check_keypoint_options(*, count=None, fraction=None, radius=None, threshold=
             raise ValueError(f"threshold must be finite; got {float(threshold)}")
 
 
-def keypoint_response(points, faces=None, *, saliency=None, method="cch", smoothing=None, options=None):
+def keypoint_response(points, faces=None, *, saliency=None, method=KEYPOINT_METHOD, smoothing=None, options=None):
     """The field :func:`keypoints` suppresses: the saliency, optionally Gaussian-smoothed.
 
     Parameters are those of :func:`keypoints`.
@@ -261,7 +261,7 @@ def keypoints(
     count=None,
     fraction=None,
     radius=None,
-    method: str = "cch",
+    method: str = KEYPOINT_METHOD,
     threshold=None,
     smoothing=None,
     options=None,
@@ -292,7 +292,10 @@ def keypoints(
         Non-maximum-suppression ball radius in model units, > 0. Default
         :data:`NMS_RADIUS_SPACINGS` × :func:`point_spacing`.
     method : str
-        Saliency method name (``"cch"``, ``"lee"``, ...), used when ``saliency`` is None.
+        Saliency method name (``"cch-paper"``, ``"cch"``, ``"lee"``, ...), used when
+        ``saliency`` is None. Default ``"cch-paper"``, the paper's CCH: its maxima are single
+        points and repeat best (``cchsal.defaults.KEYPOINT_METHOD``); the regional ``"cch"``
+        spreads them into wide, flat maxima.
     threshold : float, optional
         Keep only maxima whose response is strictly above this (a ``UserWarning`` says so
         when that keeps none).

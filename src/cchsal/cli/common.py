@@ -380,10 +380,10 @@ def write_result(out: str, surface, values, ui: UI, name: str = "saliency") -> N
 # --------------------------------------------------------------------------- saliency options
 
 
-def method_help() -> str:
+def method_help(default: str = DEFAULT_METHOD) -> str:
 
     listed = "; ".join(f"{row.name}: {row.summary}" for row in METHODS.values())
-    return f"saliency method (default: {DEFAULT_METHOD}): {listed}"
+    return f"saliency method (default: {default}): {listed}"
 
 
 def add_saliency_options(p: argparse.ArgumentParser) -> None:

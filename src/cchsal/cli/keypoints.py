@@ -10,7 +10,7 @@ import numpy as np
 
 from cchsal.cli.common import EXIT_OK, about, check_output, command, method_help, percent_or_fraction, read_surface
 from cchsal._validate import positive
-from cchsal.defaults import DEFAULT_METHOD, REGISTRATION_INIT_CLI
+from cchsal.defaults import KEYPOINT_METHOD, REGISTRATION_INIT_CLI
 from cchsal.io import atomic_open, write_ply
 from cchsal.keypoint_detection import NMS_RADIUS_SPACINGS, check_keypoint_options, keypoints
 from cchsal.methods import METHODS, check_method_options
@@ -42,7 +42,7 @@ def add_keypoints(sub) -> None:
     how_many.add_argument(
         "--fraction", type=percent_or_fraction, default=None, metavar="F", help="fraction of the points (0.01 or 1%%)"
     )
-    p.add_argument("--method", choices=tuple(METHODS), default=DEFAULT_METHOD, help=method_help())
+    p.add_argument("--method", choices=tuple(METHODS), default=KEYPOINT_METHOD, help=method_help(KEYPOINT_METHOD))
     p.add_argument("--radius", type=float, default=None, metavar="R", help="suppression radius in model units")
     p.add_argument("--threshold", type=float, default=None, metavar="T", help="keep responses above T only")
     p.add_argument(
