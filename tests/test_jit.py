@@ -76,3 +76,23 @@ def test_compile_fills_the_cache_for_every_kernel_called_from_python(tmp_path):
 def test_compile_is_a_command(capsys):
     assert cli.main(["compile", "--quiet"]) == 0
     assert capsys.readouterr().out == ""
+
+
+def test_functions_without_a_python_entry_point_are_private():
+    # a dispatcher compiled with no_cpython_wrapper crashes the interpreter when Python
+    # calls it: only private names, which only jitted code calls, may drop the entry point
+    import importlib
+    import pkgutil
+
+    import cchsal
+    from numba.core.dispatcher import Dispatcher
+
+    without = []
+    for info in pkgutil.walk_packages(cchsal.__path__, prefix="cchsal."):
+        module = importlib.import_module(info.name)
+        for name, value in vars(module).items():
+            if (isinstance(value, Dispatcher) and value.py_func.__module__ == info.name
+                    and value.targetoptions.get("no_cpython_wrapper")):
+                without.append(f"{info.name}.{name}")
+    assert "cchsal.walk._ranges_in_rows" in without and "cchsal.curvature._frame" in without
+    assert [name for name in without if not name.rsplit(".", 1)[1].startswith("_")] == []

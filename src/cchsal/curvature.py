@@ -402,7 +402,11 @@ def _solve_spd6(matrix, rhs, out):
     return True
 
 
-@njit(cache=True)
+# _frame, _finish, _ball_moments, _fit_sums: called by _quadric_ball only, without numba's
+# Python and C entry points (a first run compiles less; see cchsal.walk)
+
+
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _frame(m, s1, s2, orient, frame):
     """PCA frame from first and second moments of the offsets ``d = q - center``.
 
@@ -518,7 +522,7 @@ def _frame(m, s1, s2, orient, frame):
     return np.sqrt((s2[0, 0] + s2[1, 1] + s2[2, 2]) / m)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _finish(ata, atz, scale, out, coef):
     """Solve the fit and write K, H, k1, k2 of its Monge patch at the origin into ``out``
     (``coef``: a buffer of 6, so that no center allocates)."""
@@ -557,7 +561,7 @@ def _finish(ata, atz, scale, out, coef):
 _REDUCTION_MATH = {"reassoc", "contract"}
 
 
-@njit(cache=True, fastmath=_REDUCTION_MATH)
+@njit(cache=True, fastmath=_REDUCTION_MATH, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _ball_moments(bx, by, bz, m, s1, s2):
     """``s1 = sum d`` and ``s2 = sum d d^T`` over the first ``m`` buffered offsets."""
     sx = sy = sz = 0.0
@@ -579,7 +583,7 @@ def _ball_moments(bx, by, bz, m, s1, s2):
     s2[2, 0], s2[2, 1], s2[2, 2] = sxz, syz, szz
 
 
-@njit(cache=True, fastmath=_REDUCTION_MATH)
+@njit(cache=True, fastmath=_REDUCTION_MATH, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _fit_sums(bx, by, bz, bd, m, axes, ata, atz, cycles, keep):
     """Normal equations of the height fit over the first ``m`` buffered offsets.
 
@@ -637,7 +641,7 @@ def _fit_sums(bx, by, bz, bd, m, axes, ata, atz, cycles, keep):
     atz[0], atz[1], atz[2], atz[3], atz[4], atz[5] = z20, z11, z02, z10, z01, z00
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
 def _quadric_ball(
     start, stop, cx, cy, cz, orient, radii, index, min_points, max_fit, grid, max_ranges, out, counts,
 ):

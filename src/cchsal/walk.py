@@ -17,8 +17,13 @@ the pieces that every walk shares, and nothing else:
 Each algorithm (a histogram, a table sum, a Gaussian sum, a fit, a count) keeps only its
 own accumulator: a loop over the ranges, each cut into chunks, the chunk tested by one of
 the helpers and added to the accumulator. The helpers are ``inline="always"`` (compiled
-into each kernel, so the chunk loops vectorize as if written there); the range lookups are
-ordinary functions compiled once. A function cannot be handed to a kernel instead: a
+into each kernel, so the chunk loops vectorize as if written there); the row walk is an
+ordinary function compiled once. Private functions that only kernels call
+(``_ranges_in_rows``, ``_find_row``, the curvature fit's helpers) are compiled without
+numba's Python and C entry points (``no_cpython_wrapper``, ``no_cfunc_wrapper``), which
+a first run would otherwise compile for each: calling one from Python would crash the
+interpreter, so only jitted code may call them (the public functions here keep the
+Python entry point). A function cannot be handed to a kernel instead: a
 function passed as an argument, or captured in a closure, makes numba compile the kernel
 again in every process (docs/design.md, "The walk layer", has the experiment).
 
@@ -121,7 +126,7 @@ def _gap(p, lo, cell):
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _find_row(key, row_keys, dense_rows):
     if dense_rows.shape[0] > 0:
         return dense_rows[key]
@@ -131,12 +136,14 @@ def _find_row(key, row_keys, dense_rows):
     return -1
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, no_cpython_wrapper=True, no_cfunc_wrapper=True)
 def _ranges_in_rows(first, own_row, own_iz, own_iy, px, py, pz, radius, grid, out_lo, out_hi):
     # The one row walk behind ball_ranges (first = 0, own_row = -1: every row in reach)
     # and forward_ranges (only sorted positions >= first; rows before the point's own
-    # row, (own_iz, own_iy), hold none of them and are skipped without a lookup). Inlined
-    # into both, so each compiles to its own loop.
+    # row, (own_iz, own_iy), hold none of them and are skipped without a lookup).
+    # Compiled once, not inlined: numba's inlining copies a function's IR block by block
+    # into every caller (a third of a second of a first run for this one), and the warm
+    # walks run as fast (benchmarks/log/benchmarks.md, "First run").
     xs = grid.xs
     row_keys = grid.row_keys
     row_start = grid.row_start
@@ -195,7 +202,7 @@ def _ranges_in_rows(first, own_row, own_iz, own_iy, px, py, pz, radius, grid, ou
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def ball_ranges(grid, px, py, pz, radius, out_lo, out_hi):
     """Fill ``out_lo/out_hi`` with sorted-position ranges that hold every neighbor of p.
 
@@ -207,7 +214,7 @@ def ball_ranges(grid, px, py, pz, radius, out_lo, out_hi):
     return _ranges_in_rows(0, -1, 0, -1, px, py, pz, radius, grid, out_lo, out_hi)
 
 
-@njit(cache=True)
+@njit(cache=True, no_cfunc_wrapper=True)
 def forward_ranges(grid, position, radius, out_lo, out_hi):
     """Like :func:`ball_ranges` for the grid's own point at sorted ``position``, but only
     the neighbors *after* it in the sorted order (positions > ``position``).
