@@ -8,6 +8,7 @@ ball, the level the smallest that fits.
 
 import numpy as np
 import pytest
+from clouds import bump_precision
 from sampled_twin import ball_pairs, center_levels, levels_twin, sample, sampled_regional, splitmix64
 
 from cchsal import synthetic
@@ -304,17 +305,7 @@ def test_the_sampled_default_finds_the_bumps_at_one_percent_noise(kind, neighbor
     # "auto" reads them whole, 64 (16 for the information) samples them
     from cchsal import saliency
 
-    precision = []
-    for seed in (0, 1):
-        if kind == "mesh":
-            points, faces, mask = synthetic.bumpy_sphere(subdivisions=5, rng=seed)
-        else:
-            (points, mask), faces = synthetic.bumpy_sphere_cloud(10000, rng=seed), None
-        points = synthetic.add_noise(points, 0.01, 1000 + seed)
-        s = saliency(points, faces, neighbors=neighbors)
-        top = np.argsort(-s, kind="stable")[: len(s) // 10]
-        precision.append(mask[top].mean())
-    assert np.mean(precision) >= 0.8
+    assert bump_precision(kind, lambda points, faces: saliency(points, faces, neighbors=neighbors)) >= 0.8
 
 
 @pytest.mark.parametrize("value", ["0", "-3", "2.5", "many"])

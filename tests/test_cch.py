@@ -3,6 +3,7 @@
 import numba
 import numpy as np
 import pytest
+from clouds import random_cloud
 
 from cchsal.cch import (
     bins_for,
@@ -42,17 +43,6 @@ def brute_force(points, curvature, radius, bins, quantization="uniform", clip=(1
     return h, b, s
 
 
-def random_cloud(rng, n, kind):
-    if kind == "cube":
-        return rng.random((n, 3))
-    if kind == "sphere":
-        v = rng.normal(size=(n, 3))
-        return v / np.linalg.norm(v, axis=1, keepdims=True)
-    # clustered, uneven density, with duplicates and large offset
-    centers = rng.random((5, 3)) * 10 + 1000.0
-    pts = centers[rng.integers(0, 5, n)] + rng.normal(scale=0.3, size=(n, 3))
-    pts[: n // 20] = pts[n // 20 : 2 * (n // 20)]
-    return pts
 
 
 @pytest.mark.parametrize("kind", ["cube", "sphere", "clusters"])

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+import clouds
 
 from cchsal.defaults import LEE_EPS_FRACTION, LEE_SCALES
 from cchsal.lee import TIE_TOLERANCE, gaussian_difference, lee_default_eps, lee_saliency, local_maxima, suppress
@@ -54,16 +55,8 @@ def assert_close(actual, expected):
 
 
 def random_cloud(rng, n, kind):
-    if kind == "cube":
-        return rng.random((n, 3))
-    if kind == "sphere":
-        v = rng.normal(size=(n, 3))
-        return v / np.linalg.norm(v, axis=1, keepdims=True)
     # uneven clusters far from the origin, with duplicated points
-    centers = rng.random((4, 3)) * 5 + 300.0
-    pts = centers[rng.integers(0, 4, n)] + rng.normal(scale=0.4, size=(n, 3))
-    pts[: n // 20] = pts[n // 20 : 2 * (n // 20)]
-    return pts
+    return clouds.random_cloud(rng, n, kind, clusters=4, extent=5.0, offset=300.0, scale=0.4)
 
 
 @pytest.mark.parametrize("kind", ["cube", "sphere", "clusters"])

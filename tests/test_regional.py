@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from clouds import bump_precision
 
 from cchsal import synthetic
 from cchsal.cch import bins_for, cch_histogram, cch_paper_saliency, inverted_pmf
@@ -146,17 +147,8 @@ def test_regional_invariance_and_no_zero_floor():
 def test_regional_finds_the_bumps_at_one_percent_noise(kind):
     # the paper's pipeline puts 53-71 % of its top 10 % on the bumps here
     # (benchmarks/log/saliency-default.md); the regional one >= 90 %
-    precision = []
-    for seed in (0, 1):
-        if kind == "mesh":
-            points, faces, mask = synthetic.bumpy_sphere(subdivisions=5, rng=seed)
-        else:
-            (points, mask), faces = synthetic.bumpy_sphere_cloud(10000, rng=seed), None
-        points = synthetic.add_noise(points, 0.01, 1000 + seed)
-        s = regional_cch_saliency(points, gaussian_curvature(points, faces))
-        top = np.argsort(-s, kind="stable")[: len(s) // 10]
-        precision.append(mask[top].mean())
-    assert np.mean(precision) >= 0.9
+    field = lambda points, faces: regional_cch_saliency(points, gaussian_curvature(points, faces))  # noqa: E731
+    assert bump_precision(kind, field) >= 0.9
 
 
 def test_regional_errors():

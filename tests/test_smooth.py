@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from clouds import random_cloud
 
 from cchsal.neighbors import build_grid
 from cchsal.smooth import SMOOTH_CUTOFF, gaussian_smooth
@@ -15,16 +16,8 @@ def brute_force(points, values, sigma, cutoff=SMOOTH_CUTOFF):
 
 
 def cloud(rng, n, kind):
-    if kind == "cube":
-        return rng.random((n, 3))
-    if kind == "sphere":
-        v = rng.normal(size=(n, 3))
-        return v / np.linalg.norm(v, axis=1, keepdims=True)
     # uneven clusters far from the origin, with duplicated points
-    centers = rng.random((4, 3)) * 10 + 500.0
-    pts = centers[rng.integers(0, 4, n)] + rng.normal(scale=0.4, size=(n, 3))
-    pts[: n // 10] = pts[n // 10 : 2 * (n // 10)]
-    return pts
+    return random_cloud(rng, n, kind, clusters=4, extent=10.0, offset=500.0, scale=0.4, duplicates=10)
 
 
 @pytest.mark.parametrize("kind", ["cube", "sphere", "clusters"])
