@@ -66,7 +66,7 @@ from cchsal._validate import as_faces, as_points, as_values, one_of
 from cchsal.defaults import EVALUATE_TOP
 from cchsal.errors import InputError
 from cchsal.io import read
-from cchsal.io._common import check_input_file
+from cchsal.io import check_input_file
 from cchsal.io.npy import load_array
 from cchsal.transfer import face_to_vertex, nearest_transfer, vertex_to_face
 

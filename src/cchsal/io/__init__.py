@@ -80,6 +80,7 @@ of a binary PLY without reading them into memory.
 """
 
 from cchsal.colors import jet
+from cchsal.io._common import check_input_file
 from cchsal.io.atomic import atomic_open, atomic_path
 from cchsal.io.formats import MESH_SUFFIXES, READ_SUFFIXES, WRITE_SUFFIXES, read, write
 from cchsal.io.obj import write_obj
@@ -115,4 +116,5 @@ __all__ = [
     "write_obj",
     "write_off",
     "write_stl",
+    "check_input_file",
 ]
