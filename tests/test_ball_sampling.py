@@ -339,3 +339,25 @@ def test_cli_neighbors_all_is_the_exact_default_and_info_reports_the_reads(capsy
     assert "reads       at most" in out and "(--neighbors 8: 2 and 8 per ball)" in out
     assert main(["info", cow, "--neighbors", "100000"]) == 0
     assert "every ball fits: the exact result" in capsys.readouterr().out
+
+
+def test_a_run_says_which_share_of_its_balls_it_sampled(capsys, tmp_path):
+    # "larger than every ball may simply mean exact: say so" (issue 21)
+    import cchsal.data
+    from cchsal.cli import main
+    from cchsal.methods import cch_method
+
+    cow = str(cchsal.data.path("cow.obj"))
+    points, faces = cchsal.read(cow).points, cchsal.read(cow).faces
+    whole = cch_method(points, faces, neighbors=100000)
+    assert whole.sampled_share == 0.0
+    np.testing.assert_allclose(whole.saliency, cch_method(points, faces, neighbors="all").saliency, rtol=0,
+                               atol=1e-12 * whole.saliency.max())  # fmt: skip
+    few = cch_method(points, faces, neighbors=8)
+    # the cow's balls hold 1-149 points (cchsal info): with m = 2 nearly every ball is sampled
+    assert 0.9 < few.sampled_share <= 1.0
+    assert cch_method(points, faces, neighbors="all").sampled_share is None
+    assert main(["saliency", cow, "-o", str(tmp_path / "s.npy"), "--neighbors", "100000"]) == 0
+    assert "every ball was read whole" in capsys.readouterr().out
+    assert main(["saliency", cow, "-o", str(tmp_path / "s.npy"), "--neighbors", "8"]) == 0
+    assert f"sampled    {few.sampled_share:.1%} of the balls" in capsys.readouterr().out

@@ -97,6 +97,10 @@ class SaliencyResult:
         CLI prints them.
     timings : dict of str to float
         Seconds per step (``"curvature"``, ``"saliency"``).
+    sampled_share : float or None
+        Sampled balls (``"cch"`` with ``neighbors`` other than ``"all"``): the share of the
+        points whose ball was sampled; 0 when every ball was read whole (the exact result).
+        None for every other run.
     """
 
     saliency: np.ndarray
@@ -105,6 +109,7 @@ class SaliencyResult:
     curvature_method: str | None
     parameters: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    sampled_share: float | None = None
 
     @property
     def radius(self) -> float | None:
@@ -243,14 +248,16 @@ def cch_method(
     settings, values, curvature_method, seconds = _cch_inputs(points, faces, curvature, settings, options)
     timings = {"curvature": seconds}
     t0 = time.perf_counter()
+    sampled_share = None
     if settings.neighbors is None:
         s = regional_cch_saliency(points, values, settings=settings)
     else:
-        s = sampled_regional_cch_saliency(points, values, settings=settings, neighbors=settings.neighbors,
-                                          seed=settings.seed)  # fmt: skip
+        s, details = sampled_regional_cch_saliency(points, values, settings=settings, neighbors=settings.neighbors,
+                                                   seed=settings.seed, details=True)  # fmt: skip
+        sampled_share = details["sampled_share"]
     timings["saliency"] = time.perf_counter() - t0
     parameters = settings.parameters()
-    return SaliencyResult(s, values, "cch", curvature_method, parameters, timings)
+    return SaliencyResult(s, values, "cch", curvature_method, parameters, timings, sampled_share)
 
 
 def cch_paper_method(

@@ -266,7 +266,8 @@ def regional_cch_saliency(points, curvature, *, radius=None, bins=None, quantiza
     return gaussian_smooth(points, information, settings.sigma, grid=spread_grid)
 
 
-def sampled_regional_cch_saliency(points, curvature, *, settings, neighbors: int = AUTO_NEIGHBORS, seed: int = 0):
+def sampled_regional_cch_saliency(points, curvature, *, settings, neighbors: int = AUTO_NEIGHBORS, seed: int = 0,
+                                  details: bool = False):
     """The regional CCH saliency on sampled balls (the module's definition, ``neighbors = M``).
 
     Parameters
@@ -280,12 +281,17 @@ def sampled_regional_cch_saliency(points, curvature, *, settings, neighbors: int
         information at most ``ceil(M / 4)``.
     seed : int
         The levels' draw.
+    details : bool
+        Also return ``{"sampled_share": ...}``: the share of the points whose CCH ball or
+        spread ball was sampled (level above 0); 0 means every ball was read whole, the
+        exact regional CCH up to the last bits of ``-log P``.
 
     Returns
     -------
     (n,) float64
         In input order, non-negative; the same bits whatever the number of threads, and as
-        :func:`cchsal.tiling.tiled_cch` with the same ``neighbors`` and ``seed``.
+        :func:`cchsal.tiling.tiled_cch` with the same ``neighbors`` and ``seed``. With
+        ``details``, the pair ``(saliency, dict)``.
 
     Raises
     ------
@@ -309,5 +315,10 @@ def sampled_regional_cch_saliency(points, curvature, *, settings, neighbors: int
     u = balls.histogram(point_bins, settings.bins)
     information = balls.information(point_bins, pair_information(u + u.T))
     if settings.spread == 0.0:
-        return information
-    return balls.spread(information, settings.sigma)
+        out, sampled = information, balls.levels > 0
+    else:
+        out = balls.spread(information, settings.sigma)
+        sampled = (balls.levels > 0) | (balls.spread_levels > 0)
+    if details:
+        return out, {"sampled_share": float(sampled.mean()) if n else 0.0}
+    return out

@@ -500,6 +500,11 @@ def summary(ui: UI, surface, result, out: str | None, seconds: float) -> None:
     if result.parameters:
         (first, value), *rest = result.parameters.items()
         ui.say(f"{first:10s} {_format_value(value)}" + "".join(f"   {k} {_format_value(v)}" for k, v in rest))
+    share = getattr(result, "sampled_share", None)
+    if share is not None:
+        ui.say("sampled    none: every ball was read whole (--neighbors is at least 4 times the largest ball), "
+               "so this is the exact regional CCH" if share == 0
+               else f"sampled    {share:.1%} of the balls (--neighbors all reads every pair)")  # fmt: skip
     q = np.percentile(s, [0, 50, 90, 100])
     ui.say(f"saliency   min {q[0]:.4g}  median {q[1]:.4g}  p90 {q[2]:.4g}  max {q[3]:.4g}  zero {np.mean(s == 0):.1%}")
     if out:
