@@ -18,6 +18,7 @@ from cchsal.ball_sampling import (
     check_neighbors,
     check_seed,
     count_bound,
+    spread_count_bound,
     level_sizes,
     point_hashes,
     point_levels,
@@ -193,6 +194,10 @@ def test_sampled_regional_is_its_definition(m, spread):
         np.testing.assert_array_equal(balls.spread_levels_in_center_order(), details["spread_levels"])
         # the bound holds for every ball, and the search reached coarser levels somewhere
         assert details["spread_sample_sizes"].max() <= m
+        # the fixed point's bound covers every spread sample's total weight
+        assert (1 + details["spread_sample_sizes"] * 2 ** details["spread_levels"]).max() <= spread_count_bound(
+            level_sizes(n, 5), m
+        )
         if m == 9:
             assert (details["spread_levels"] > details["spread_starts"]).any()
     # the sums: each term rounded once to 2^-s (s >= 30 here), a few ulps of float64 besides
