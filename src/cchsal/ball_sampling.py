@@ -440,157 +440,150 @@ def _level_grid(stack, level):
 
 
 @njit(cache=True, inline="always")
-def _count_levels(stack, level, px, py, pz, radius, r2, counts, limit, lo, hi, inside):
-    # counts[l] += the points of level l >= ``level`` in the ball (the center too), walking
-    # level ``level``'s grid; stops early, returning True, once more than ``limit`` are found
-    grid = _level_grid(stack, level)
-    n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi)
-    found = 0
-    for t in range(n_chunks):
-        m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
-        lv = stack.levels[lo[t]:hi[t]]
-        for q in range(m):
-            e = inside[q]
-            counts[lv[q]] += e
-            found += e
-        if found > limit:
-            return True
-    return False
+def _first_fitting(counts, level, own, bound):
+    # the first level >= ``level`` whose share of the ball, besides the center, holds at
+    # most ``bound`` points (``counts``: the per-level counts of a walk at a level <= ``level``)
+    while True:
+        total = 0
+        for l in range(level, counts.shape[0]):
+            total += counts[l]
+        if total - (1 if own >= level else 0) <= bound:
+            return level
+        level += 1
 
 
-@njit(cache=True, inline="always")
-def _at_least(counts, level, own):
-    # |B(i) ∩ V_level - {i}| from the per-level counts of a walk at a level <= ``level``
-    total = 0
-    for l in range(level, counts.shape[0]):
-        total += counts[l]
-    return total - (1 if own >= level else 0)
+#: The modes of :func:`_sampled_kernel`.
+_HISTOGRAM, _INFORMATION, _SPREAD, _LEVELS = 0, 1, 2, 3
 
 
 @njit(cache=True, nogil=True)
-def _levels_kernel(start, stop, out, cx, cy, cz, own, radius, bound, stack, capacity):
-    # Each center's level for the bound m (step 2 of the definition): the smallest L with
-    # |B ∩ V_L - {i}| <= m. The search starts one level below the previous center's (its
-    # neighbor in the grid order: about 2 m points in the ball), so one walk mostly settles
-    # it; the result does not depend on where it starts.
-    r2 = radius * radius
-    lo, hi, inside = chunk_buffers(capacity, np.int64)
-    counts = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
-    guess = stack.key_start.shape[0] - 2
-    for c in range(start, stop):
-        px, py, pz, o = cx[c], cy[c], cz[c], own[c]
-        s = guess - 1 if guess > 0 else 0
-        whole = True  # the first walk counts every level >= s, the later ones stop early
-        while True:  # one call of the walk, so that it is compiled (inlined) once
-            counts[:] = 0
-            limit = np.int64(1) << 62 if whole else bound + (1 if o >= s else 0)
-            stopped = _count_levels(stack, s, px, py, pz, radius, r2, counts, limit, lo, hi, inside)
-            if whole and _at_least(counts, s, o) > bound:
-                level = s + 1
-                while _at_least(counts, level, o) > bound:
-                    level += 1
-                break
-            if stopped:  # level s holds more than the bound (besides the center): s + 1 is the level
-                level = s + 1
-                break
-            if s == 0:
-                level = 0
-                break
-            s -= 1  # level s holds at most the bound: the level below decides
-            whole = False
-        out[c] = level
-        guess = level
-    return 0
-
-
-@njit(cache=True, nogil=True)
-def _walk_kernel(
+def _sampled_kernel(
     start, stop, hist, mode, num, den, chosen, cx, cy, cz, own, levels, own_bins, stacked_bins, table, scaled,
     own_scaled, neg_inv2, weight_scale, polynomial, bound, radius, stack, capacity,
 ):
-    # One center at a time over its level's share of the ball (steps 4-6), the center left
-    # out of the walk and added at weight 1; every sum an integer, times 2^L (a shift):
-    # mode 0, the histogram's row hist[b_i] (this worker's own); mode 1, the fixed-point
-    # table's sum and the count (information); mode 2, the fixed-point Gaussian sums
-    # (spread; ``chosen`` its levels). Integer sums, so the result does not depend on the
-    # tasks or threads.
+    # Every walk of the definition over a center's level share of its ball, one center at
+    # a time, in one kernel with one call of each walk helper (a first run compiles each
+    # once). Every sum an integer, times 2^L (a shift), so the result does not depend on
+    # the tasks or threads. The modes:
+    # _HISTOGRAM (step 4): the histogram's row hist[b_i] (this worker's own);
+    # _INFORMATION (step 5): the fixed-point table's sum and the count into num, den;
+    # _SPREAD (step 6): the fixed-point Gaussian sums into num, den; ``levels`` holds where
+    #   each center's spread level search starts, the walk counts the points it reads, and
+    #   a share holding more than ``bound`` besides the center is counted by level and the
+    #   first coarser level that fits walked instead; the level found goes to ``chosen``;
+    # _LEVELS (step 2): each center's level for ``bound`` into ``chosen``, the smallest L
+    #   with |B ∩ V_L - {i}| <= bound. The search starts one level below the previous
+    #   center's (its neighbor in the grid order: about 2 bound points in the ball), so one
+    #   walk mostly settles it; the result does not depend on where it starts.
+    # The center is left out of the walk and added at weight 1.
     r2 = radius * radius
     lo, hi, inside = chunk_buffers(capacity, np.int64)
     weights = np.empty(CHUNK, dtype=np.float64)
     counts = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
     own_den = np.int64(np.rint(weight_scale))
+    guess = stack.key_start.shape[0] - 2
     for c in range(start, stop):
-        px, py, pz = cx[c], cy[c], cz[c]
-        level = levels[c]
-        while True:  # once, but for a spread ball whose share at levels[c] holds more than ``bound``
-            self_in = own[c] >= level  # the center is a point of its level: walked, then taken out
+        px, py, pz, o = cx[c], cy[c], cz[c], own[c]
+        if mode == _LEVELS:
+            level = guess - 1 if guess > 0 else 0
+        else:
+            level = levels[c]
+        b_i = own_bins[c] if mode <= _INFORMATION else 0
+        counting = mode == _LEVELS  # this walk counts the points of each level
+        whole = True  # a levels walk counts every level >= its own; the later ones stop early
+        spread_sum = np.int64(0)
+        spread_weight = np.int64(0)
+        while True:
+            self_in = o >= level  # the center is a point of its level: walked, then taken out
             grid = _level_grid(stack, level)
             n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi)
-            if mode == 0:
-                b_i = own_bins[c]
-                row = hist[b_i]
-                step = np.int64(1) << level
-                for t in range(n_chunks):
-                    m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
-                    b = stacked_bins[lo[t]:hi[t]]
+            if counting:
+                counts[:] = 0
+            limit = bound + (1 if self_in else 0) if mode == _LEVELS and not whole else np.int64(1) << 62
+            total = np.int64(0)
+            found = np.int64(0)
+            stopped = False
+            row = hist[b_i] if mode == _HISTOGRAM else table[b_i]
+            for t in range(n_chunks):
+                if mode == _SPREAD and not counting:
+                    m = weights_chunk(grid, lo[t], hi[t], px, py, pz, r2, neg_inv2, polynomial, weights)
+                    v = scaled[lo[t]:hi[t]]
+                    for q in range(m):
+                        w = weights[q]
+                        spread_sum += np.int64(np.rint(w * v[q]))
+                        spread_weight += np.int64(np.rint(w * weight_scale))
+                        found += w > 0.0
+                    continue
+                m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
+                if counting:
+                    lv = stack.levels[lo[t]:hi[t]]
+                    for q in range(m):
+                        e = inside[q]
+                        counts[lv[q]] += e
+                        found += e
+                    if found > limit:
+                        stopped = True
+                        break
+                    continue
+                b = stacked_bins[lo[t]:hi[t]]
+                if mode == _HISTOGRAM:
+                    step = np.int64(1) << level
                     for q in range(m):
                         row[np.uint32(b[q])] += inside[q] * step
+                else:
+                    for q in range(m):
+                        e = inside[q]
+                        total += row[np.uint32(b[q])] * e
+                        found += e
+            if mode == _HISTOGRAM:
+                step = np.int64(1) << level
                 if self_in:
                     row[b_i] -= step
                 row[b_i] += 1
                 break
-            if mode == 1:
-                b_i = own_bins[c]
-                row = table[b_i]
-                total = 0
-                count = 0
-                for t in range(n_chunks):
-                    m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
-                    b = stacked_bins[lo[t]:hi[t]]
-                    for q in range(m):
-                        e = inside[q]
-                        total += row[np.uint32(b[q])] * e
-                        count += e
+            if mode == _INFORMATION:
                 if self_in:
                     total -= row[b_i]
-                    count -= 1
+                    found -= 1
                 num[c] = row[b_i] + (total << level)
-                den[c] = 1 + (count << level)
+                den[c] = 1 + (found << level)
                 break
-            # mode 2: levels[c] is where the spread's level search starts (step 6); the walk
-            # counts the points it reads, and a share holding more than ``bound`` besides the
-            # center is counted by level and the first coarser level that fits walked instead
-            a = 0
-            d = 0
-            found = 0  # polynomial: every weight in the ball is at least exp(-2), every other one 0
-            for t in range(n_chunks):
-                m = weights_chunk(grid, lo[t], hi[t], px, py, pz, r2, neg_inv2, polynomial, weights)
-                v = scaled[lo[t]:hi[t]]
-                for q in range(m):
-                    w = weights[q]
-                    a += np.int64(np.rint(w * v[q]))
-                    d += np.int64(np.rint(w * weight_scale))
-                    found += w > 0.0
-            if not polynomial or found - self_in > bound:
-                # numpy's exp may underflow inside the ball: the ball test counts
-                counts[:] = 0
-                for t in range(n_chunks):
-                    m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)
-                    lv = stack.levels[lo[t]:hi[t]]
-                    for q in range(m):
-                        counts[lv[q]] += inside[q]
-                if _at_least(counts, level, own[c]) > bound:
+            fitting = _first_fitting(counts, level, o, bound) if counting else level
+            if mode == _LEVELS:
+                if whole and fitting > level:
+                    level = fitting
+                    break
+                if stopped:  # level s holds more than the bound (besides the center): s + 1 is the level
                     level += 1
-                    while _at_least(counts, level, own[c]) > bound:
-                        level += 1
+                    break
+                if level == 0:
+                    break
+                level -= 1  # level s holds at most the bound: the level below decides
+                whole = False
+                continue
+            # _SPREAD
+            if not counting:
+                if not polynomial or found - self_in > bound:
+                    # polynomial: every weight in the ball is at least exp(-2), every other
+                    # one 0; numpy's exp may underflow inside the ball: the ball test counts
+                    counting = True
+                    continue
+            else:
+                counting = False
+                if fitting > level:
+                    level = fitting
+                    spread_sum = np.int64(0)
+                    spread_weight = np.int64(0)
                     continue
             if self_in:  # the center's own terms, at weight 1 (d2 = 0)
-                a -= np.int64(np.rint(own_scaled[c]))
-                d -= own_den
-            num[c] = a << level
-            den[c] = d << level
-            chosen[c] = level
+                spread_sum -= np.int64(np.rint(own_scaled[c]))
+                spread_weight -= own_den
+            num[c] = spread_sum << level
+            den[c] = spread_weight << level
             break
+        if mode >= _SPREAD:
+            chosen[c] = level
+        guess = level
     return 0
 
 
@@ -665,18 +658,12 @@ class SampledBalls:
             self.levels[:] = np.asarray(levels[0])[self._perm]
             self.spread_starts[:] = np.asarray(levels[1])[self._perm] if len(self.spread_starts) else 0
             return
-        bounds, workers = task_bounds(c)
-        run_tasks(_levels_kernel, bounds, workers, (
-            self.levels, *centers_xyz, own, self.radius, self.half, self._kernel_stack(), self._capacity(),
-        ))  # fmt: skip
+        self._run(_LEVELS, self.radius, self.half, chosen=self.levels)
         if spread_radius > 0.0:
             spread_ball_levels = self.levels
             if spread_radius != radius:
                 spread_ball_levels = np.empty(c, dtype=np.int64)
-                run_tasks(_levels_kernel, bounds, workers, (
-                    spread_ball_levels, *centers_xyz, own, self.spread_radius, self.half, self._kernel_stack(),
-                    self._capacity(),
-                ))  # fmt: skip
+                self._run(_LEVELS, self.spread_radius, self.half, chosen=spread_ball_levels)
             np.maximum(spread_ball_levels - SPREAD_LEVEL_OFFSET, 0, out=self.spread_starts)
 
     def levels_in_center_order(self) -> np.ndarray:
@@ -708,6 +695,26 @@ class SampledBalls:
         s = self.stack
         return Stack(s.stacked, s.levels, s.key_start, s.row_start_start, s.dense_start)
 
+    def _run(self, mode, radius, bound, *, num=None, den=None, chosen=None, levels=None, own_bins=None,
+             stacked_bins=None, table=None, scaled=None, own_scaled=None, neg_inv2=0.0, weight_scale=0.0,
+             polynomial=False, hist=None):
+        # _sampled_kernel over every center in tasks; what a mode does not use is an empty array
+        empty_i = np.zeros(0, dtype=np.int64)
+        empty_b = np.zeros(0, dtype=np.int32)
+        empty_f = np.zeros(0)
+        bounds, workers = task_bounds(len(self.order))
+        if hist is None:
+            hist = np.zeros((workers, 1, 1), dtype=np.int64)
+        run_tasks(_sampled_kernel, bounds, workers, (
+            mode, empty_i if num is None else num, empty_i if den is None else den,
+            empty_i if chosen is None else chosen, *self._centers_xyz, self._own,
+            empty_i if levels is None else levels, empty_b if own_bins is None else own_bins,
+            empty_b if stacked_bins is None else stacked_bins,
+            np.zeros((1, 1), dtype=np.int64) if table is None else table, empty_f if scaled is None else scaled,
+            empty_f if own_scaled is None else own_scaled, neg_inv2, weight_scale, polynomial, bound, radius,
+            self._kernel_stack(), self._capacity(),
+        ), per_worker=(hist,))  # fmt: skip
+
     def _in_center_order(self, values):
         # values[t] belongs to self.order[t] = self.centers[self._perm[t]]
         out = np.empty(len(self.order), dtype=values.dtype)
@@ -731,15 +738,10 @@ class SampledBalls:
         point_bins = np.asarray(point_bins, dtype=np.int64)
         stacked = np.ascontiguousarray(point_bins[self.stack.rows], dtype=np.int32)
         own_bins = np.ascontiguousarray(point_bins[self.order], dtype=np.int32)
-        bounds, workers = task_bounds(len(self.order))
+        _, workers = task_bounds(len(self.order))
         partial = np.zeros((workers, bins, bins), dtype=np.int64)
-        nothing_f = np.zeros(0)
-        nothing_i = np.zeros(0, dtype=np.int64)
-        run_tasks(_walk_kernel, bounds, workers, (
-            0, nothing_i, nothing_i, nothing_i, *self._centers_xyz, self._own, self.levels, own_bins, stacked,
-            np.zeros((1, 1), dtype=np.int64), nothing_f, nothing_f, 0.0, 0.0, False, 0, self.radius,
-            self._kernel_stack(), self._capacity(),
-        ), per_worker=(partial,))  # fmt: skip
+        self._run(_HISTOGRAM, self.radius, 0, levels=self.levels, own_bins=own_bins, stacked_bins=stacked,
+                  hist=partial)
         return partial.sum(axis=0)
 
     def information(self, point_bins, table) -> np.ndarray:
@@ -765,11 +767,8 @@ class SampledBalls:
         c = len(self.order)
         num = np.empty(c, dtype=np.int64)
         den = np.empty(c, dtype=np.int64)
-        bounds, workers = task_bounds(c)
-        run_tasks(_walk_kernel, bounds, workers, (
-            1, num, den, np.zeros(0, dtype=np.int64), *self._centers_xyz, self._own, self.levels, own_bins, stacked,
-            fixed, np.zeros(0), np.zeros(0), 0.0, 0.0, False, 0, self.radius, self._kernel_stack(), self._capacity(),
-        ), per_worker=(np.zeros((workers, 1, 1), dtype=np.int64),))  # fmt: skip
+        self._run(_INFORMATION, self.radius, 0, num=num, den=den, levels=self.levels, own_bins=own_bins,
+                  stacked_bins=stacked, table=fixed)
         return self._in_center_order(np.ldexp(num.astype(np.float64), -bits) / den)
 
     def spread(self, values, sigma, value_bound=None) -> np.ndarray:
@@ -802,13 +801,9 @@ class SampledBalls:
         num = np.empty(c, dtype=np.int64)
         den = np.empty(c, dtype=np.int64)
         chosen = np.empty(c, dtype=np.int64)
-        bounds, workers = task_bounds(c)
-        nothing = np.zeros(0, dtype=np.int32)
-        run_tasks(_walk_kernel, bounds, workers, (
-            2, num, den, chosen, *self._centers_xyz, self._own, self.spread_starts, nothing, nothing,
-            np.zeros((1, 1), dtype=np.int64), scaled, own_scaled, neg_inv2, math.ldexp(1.0, weight_bits), polynomial,
-            self.neighbors, self.spread_radius, self._kernel_stack(), self._capacity(),
-        ), per_worker=(np.zeros((workers, 1, 1), dtype=np.int64),))  # fmt: skip
+        self._run(_SPREAD, self.spread_radius, self.neighbors, num=num, den=den, chosen=chosen,
+                  levels=self.spread_starts, scaled=scaled, own_scaled=own_scaled, neg_inv2=neg_inv2,
+                  weight_scale=math.ldexp(1.0, weight_bits), polynomial=polynomial)
         self.spread_levels = chosen
         own = values[self.order]
         out = (own + np.ldexp(num.astype(np.float64), -value_bits)) / (1.0 + np.ldexp(den.astype(np.float64), -weight_bits))
