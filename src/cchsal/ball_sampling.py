@@ -456,7 +456,7 @@ def _first_fitting(counts, level, own, bound):
 _HISTOGRAM, _INFORMATION, _SPREAD, _LEVELS = 0, 1, 2, 3
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, no_cfunc_wrapper=True)
 def _sampled_kernel(
     start, stop, hist, mode, num, den, chosen, cx, cy, cz, own, levels, own_bins, stacked_bins, table, scaled,
     own_scaled, neg_inv2, weight_scale, polynomial, bound, radius, stack, capacity,
@@ -479,7 +479,7 @@ def _sampled_kernel(
     r2 = radius * radius
     lo, hi, inside = chunk_buffers(capacity, np.int64)
     weights = np.empty(CHUNK, dtype=np.float64)
-    counts = np.zeros(MAX_LEVEL + 1, dtype=np.int64)
+    counts = np.empty(MAX_LEVEL + 1, dtype=np.int64)  # zeroed before each counting walk
     own_den = np.int64(np.rint(weight_scale))
     guess = stack.key_start.shape[0] - 2
     for c in range(start, stop):
@@ -498,7 +498,8 @@ def _sampled_kernel(
             grid = _level_grid(stack, level)
             n_chunks = ball_chunks(grid, px, py, pz, radius, lo, hi)
             if counting:
-                counts[:] = 0
+                for l in range(MAX_LEVEL + 1):  # a loop: counts[:] = 0 compiles numba's slice machinery
+                    counts[l] = 0
             limit = bound + (1 if self_in else 0) if mode == _LEVELS and not whole else np.int64(1) << 62
             total = np.int64(0)
             found = np.int64(0)

@@ -530,7 +530,8 @@ def _finish(ata, atz, scale, out, coef):
         for q in range(p + 1, 6):
             ata[p, q] = ata[q, p]
     if not _solve_spd6(ata, atz, coef):
-        out[:] = 0.0
+        for p in range(4):  # a loop, not out[:] = 0.0: a slice assignment compiles numba's shape checks
+            out[p] = 0.0
         return
     # Back to model units: z = h z', x = h x'  =>  second-order terms / h, slopes unchanged.
     zxx = 2.0 * coef[0] / scale
@@ -666,7 +667,7 @@ def _quadric_ball(
     axes = np.empty((3, 3))
     ata = np.empty((6, 6))
     atz = np.empty(6)
-    coef = np.zeros(6)
+    coef = np.empty(6)  # _solve_spd6 writes each entry before it reads it
     for i in range(start, stop):
         px, py, pz = cx[i], cy[i], cz[i]
         radius = radii[i]
@@ -703,7 +704,8 @@ def _quadric_ball(
         _ball_moments(bx, by, bz, m, s1, s2)
         scale = _frame(m, s1, s2, orient[i], frame)
         if scale == 0.0:
-            out[row, :] = 0.0
+            for p in range(4):
+                out[row, p] = 0.0
             continue
         # A ball of m > max_fit points enters the fit through about max_fit of them,
         # thinned by a hash of each point's distance to the center: kept when the
