@@ -77,7 +77,7 @@ from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points
 from cchsal.neighbors import build_grid, check_radius
 from cchsal.smooth import SMOOTH_CUTOFF, fixed_point_bits
-from cchsal.walk import CHUNK, Grid, GridFields, ball_chunks, chunk_buffers, inside_chunk, weights_chunk
+from cchsal.walk import CHUNK, Grid, GridFields, ball_chunks, chunk_buffers, fixed_point_round, inside_chunk, weights_chunk
 
 __all__ = [
     "AUTO_NEIGHBORS", "LEVEL_ROW_RADII", "LevelStack", "MAX_LEVEL", "SPREAD_LEVEL_OFFSET", "SampledBalls", "Stack",
@@ -511,8 +511,8 @@ def _sampled_kernel(
                     v = scaled[lo[t]:hi[t]]
                     for q in range(m):
                         w = weights[q]
-                        spread_sum += np.int64(np.rint(w * v[q]))
-                        spread_weight += np.int64(np.rint(w * weight_scale))
+                        spread_sum += fixed_point_round(w * v[q])
+                        spread_weight += fixed_point_round(w * weight_scale)
                         found += w > 0.0
                     continue
                 m = inside_chunk(grid, lo[t], hi[t], px, py, pz, r2, inside)

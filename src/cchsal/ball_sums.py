@@ -20,7 +20,7 @@ from numba import njit
 
 from cchsal._threads import run_tasks, task_bounds
 from cchsal.neighbors import RadiusGrid
-from cchsal.walk import CHUNK, ball_chunks, chunk_buffers, forward_chunks, inside_chunk, point, weights_chunk
+from cchsal.walk import CHUNK, ball_chunks, chunk_buffers, fixed_point_round, forward_chunks, inside_chunk, point, weights_chunk
 
 __all__ = ["gaussian_ball_sums", "table_ball_sums"]
 
@@ -61,10 +61,10 @@ def _forward_sums_kernel(
                 sa = side_a[first:end]
                 sb = side_b[first:end]
                 for q in range(m):
-                    e = np.int64(np.rint(weights[q] * weight_scale))
-                    a += np.int64(np.rint(weights[q] * v[q]))
+                    e = fixed_point_round(weights[q] * weight_scale)
+                    a += fixed_point_round(weights[q] * v[q])
                     b += e
-                    sa[q] += np.int64(np.rint(weights[q] * own_value))
+                    sa[q] += fixed_point_round(weights[q] * own_value)
                     sb[q] += e
         else:
             for t in range(n_chunks):
@@ -114,8 +114,8 @@ def _centers_sums_kernel(
                 m = weights_chunk(grid, lo_buf[t], hi_buf[t], px, py, pz, r2, neg_inv2, polynomial, weights)
                 v = scaled[lo_buf[t]:hi_buf[t]]
                 for q in range(m):
-                    a += np.int64(np.rint(weights[q] * v[q]))
-                    b += np.int64(np.rint(weights[q] * weight_scale))
+                    a += fixed_point_round(weights[q] * v[q])
+                    b += fixed_point_round(weights[q] * weight_scale)
         else:
             for t in range(n_chunks):
                 m = inside_chunk(grid, lo_buf[t], hi_buf[t], px, py, pz, r2, inside)

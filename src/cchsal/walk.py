@@ -12,7 +12,9 @@ the pieces that every walk shares, and nothing else:
   (``CHUNK`` candidates at most) into a 0/1 buffer, a loop that vectorizes;
   :func:`weights_chunk` is its weighted twin (the Gaussian weight of
   :mod:`cchsal.smooth`, 0 outside the ball);
-* :func:`range_buffers`: the two range buffers a kernel allocates once.
+* :func:`range_buffers`: the two range buffers a kernel allocates once;
+* :func:`fixed_point_round`: a fixed-point term rounded to int64 as ``np.rint`` does, in
+  operations that vectorize (the Gaussian sums round one term per pair).
 
 Each algorithm (a histogram, a table sum, a Gaussian sum, a fit, a count) keeps only its
 own accumulator: a loop over the ranges, each cut into chunks, the chunk tested by one of
@@ -49,7 +51,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 __all__ = [
-    "CHUNK", "GRID_FIELDS", "SLACK", "Grid", "GridFields", "ball_chunks", "ball_ranges", "chunk_buffers", "forward_chunks", "forward_ranges", "gaussian_weight",
+    "CHUNK", "GRID_FIELDS", "SLACK", "Grid", "GridFields", "ball_chunks", "ball_ranges", "chunk_buffers", "fixed_point_round", "forward_chunks", "forward_ranges", "gaussian_weight",
     "inside_chunk", "point", "range_buffers", "squared_distance", "weights_chunk",
 ]
 
@@ -343,6 +345,44 @@ def _fma(typing_context, a, b, c):
         return builder.call(function, arguments)
 
     return signature, codegen
+
+
+@intrinsic
+def _float_bits(typing_context, x):
+    # the IEEE bits of a float64 as an int64 (a bitcast, one instruction per SIMD lane)
+    signature = types.int64(types.float64)
+
+    def codegen(context, builder, sig, arguments):
+        return builder.bitcast(arguments[0], ir.IntType(64))
+
+    return signature, codegen
+
+
+#: 1.5 x 2^52 and 1.5 x 2^63: a float64 of |y| < 2^51 added to the first is rounded to an
+#: integer (the spacing there is 1) held in the low bits of the sum; the second rounds to a
+#: multiple of 2^11 the same way (the spacing there is 2^11).
+_SHIFT_52 = 6755399441055744.0
+_SHIFT_63 = 13835058055282163712.0
+_SHIFT_52_BITS = 0x4338000000000000
+
+
+@njit(cache=True, inline="always")
+def fixed_point_round(x):
+    """``np.int64(np.rint(x))`` for ``|x| < 2^62`` (every fixed-point term of
+    :func:`cchsal.smooth.fixed_point_bits`), in float and integer operations that vectorize.
+
+    x86 before AVX-512 has no SIMD conversion from float64 to int64, so a loop that rounds
+    each term with ``np.rint`` and converts it runs one lane at a time. Here ``x = hi + lo``
+    with ``hi`` the nearest multiple of 2^11 and ``|lo| <= 2^10`` (both exact), and each is
+    turned into an integer by adding 1.5 x 2^52 and reading the low bits of the sum: the
+    same integer as ``np.rint`` (ties to even, as ``hi`` is even), checked on a million
+    values in tests/test_walk_rounding.py. Only for kernels without ``fastmath``: reassociation
+    would fold ``(x + c) - c`` into ``x``.
+    """
+    hi = (x + _SHIFT_63) - _SHIFT_63
+    lo = x - hi
+    high = _float_bits(hi * 0.00048828125 + _SHIFT_52) - _SHIFT_52_BITS  # hi / 2^11, exact
+    return (high << 11) + (_float_bits(lo + _SHIFT_52) - _SHIFT_52_BITS)
 
 
 @njit(cache=True, inline="always")
