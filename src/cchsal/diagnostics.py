@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from cchsal._validate import as_faces, as_points
-from cchsal.neighbors import check_radius
+from cchsal.neighbors import check_radius, kth_nearest_distances
 
 #: Share of exactly-zero saliency values above which the field is reported as (almost) empty.
 ZERO_SHARE = 0.99
@@ -24,9 +24,11 @@ FLAT_TOLERANCE = 1e-9
 #: large: the balls then hold whole parts of the model (the default radius, 4 % of the
 #: bounding-box diagonal, swallows each part of an input whose parts lie far apart).
 CROWDED_SHARE = 0.25
-#: Points sampled to estimate ball occupancy (a KD-tree query each: a share of 1,000 balls is
-#: known to about 1.6 % (one standard deviation), far finer than the thresholds need).
+#: Balls sampled to estimate ball occupancy (a share of 1,000 balls is known to about
+#: 1.6 % (one standard deviation), far finer than the thresholds need).
 BALL_SAMPLE = 1000
+#: Points of the random subsample that estimates the share of the cloud in a ball.
+SHARE_SAMPLE = 20_000
 
 
 def shape_warnings(points, faces=None) -> list[str]:
@@ -84,22 +86,26 @@ def ball_warnings(points, radius, *, rng=0) -> list[str]:
 
     points = as_points(points)
     radius = check_radius(radius)
-    if len(points) < 2:
+    n = len(points)
+    if n < 2:
         return ["a single point: every ball holds only itself and saliency is zero"]
     generator = np.random.default_rng(rng)
-    sample = points[generator.choice(len(points), size=min(BALL_SAMPLE, len(points)), replace=False)]
-    # a sliding-midpoint tree without the compact node boxes builds in about half the time of
-    # scipy's default (balanced, compact: 1.1 s of a 12 s default run at 1M points), and
-    # scipy's, unlike cchsal.neighbors' grid, adds no kernel to compile on a first run
-    tree = cKDTree(points, balanced_tree=False, compact_nodes=False)
-    counts = tree.query_ball_point(sample, radius, return_length=True)
-    lonely = float(np.mean(counts <= 1))
+    sample = points[generator.choice(n, size=min(BALL_SAMPLE, n), replace=False)]
+    # A ball holds only its own point when the nearest other point is farther than r: the
+    # distance to the 2nd nearest point (cKDTree's to the bit, on the row grid of the
+    # default curvature above 20,000 points), exact, with no tree over every point (0.6 s
+    # of a 9 s default run at 1M points, 10x that at 10M).
+    lonely = float(np.mean(kth_nearest_distances(sample, points, 2) > radius))
     if lonely >= LONELY_SHARE:
         return [
             f"{lonely:.0%} of the balls of radius {radius:.3g} hold only their own point: the radius is "
             "below the point spacing, so the co-occurrence histogram sees no neighbors; give a larger radius"
         ]
-    crowded = float(np.median(counts)) / len(points)
+    # The share of the points in a ball, from a random subsample of them: its median over
+    # the sampled balls is within a percent of the whole cloud's (binomial, 20,000 points).
+    share_points = points if n <= SHARE_SAMPLE else points[generator.choice(n, size=SHARE_SAMPLE, replace=False)]
+    counts = cKDTree(share_points).query_ball_point(sample, radius, return_length=True)
+    crowded = float(np.median(counts)) / len(share_points)
     if crowded >= CROWDED_SHARE:
         return [
             f"a ball of radius {radius:.3g} holds {crowded:.0%} of all the points (median): the radius is as "
