@@ -6,6 +6,7 @@ wrong type, and its message names the argument, what was expected and what came.
 
 from __future__ import annotations
 
+import math
 import numbers
 
 import numpy as np
@@ -33,14 +34,28 @@ def as_points(points, name: str = "points", *, min_count: int = 1) -> np.ndarray
 MAX_COORDINATE = 1e150
 
 
+#: Smallest extent accepted (the largest of the three coordinate ranges) for points that are
+#: not all equal: a curvature is 1 / length^2, so a surface smaller than this could have
+#: curvatures beyond float64's largest value (1e308).
+MIN_EXTENT = 1e-140
+
+
 def check_magnitude(points: np.ndarray, name: str = "points") -> None:
-    """Raise ``ValueError`` when coordinates are too large for squared distances in float64."""
+    """Raise ``ValueError`` when coordinates are too large for squared distances in float64,
+    or span too little for curvatures in float64 (all points equal is allowed)."""
     if points.size:
         largest = float(np.max(np.abs(points)))
         if largest > MAX_COORDINATE:
             raise ValueError(
                 f"{name} have coordinates up to {largest:.3g} in magnitude; squared distances "
                 f"overflow float64 beyond {MAX_COORDINATE:g}: rescale the data"
+            )
+        # column by column: a reduction over axis 0 of an (n, 3) array is much slower
+        extent = max(float(points[:, axis].max() - points[:, axis].min()) for axis in range(points.shape[1]))
+        if 0.0 < extent < MIN_EXTENT:
+            raise ValueError(
+                f"{name} span only {extent:.3g} (the largest coordinate range); curvatures (1 / length^2) "
+                f"overflow float64 below {MIN_EXTENT:g}: rescale the data"
             )
 
 
@@ -177,6 +192,22 @@ def local_frame(points: np.ndarray, within=None) -> tuple[np.ndarray, np.ndarray
         return points, np.zeros(3)
     origin = 0.5 * (box.min(axis=0) + box.max(axis=0))
     return points - origin, origin
+
+
+def length_unit(points: np.ndarray) -> float:
+    """The power of two ``2^-e`` with the points' largest coordinate range in ``[2^(e-1), 2^e)`` (1 when all are equal).
+
+    Steps whose intermediate values are products of several lengths (a cross product and its
+    norm: a length^4; the covariance terms of a 3x3 eigenvalue: a length^6) work on
+    ``points * length_unit(points)`` and scale their result back. Multiplying by a power of
+    two is exact, so the result is the same bits as in the points' own units wherever those
+    neither overflow nor underflow, and stays finite for any extent between
+    :data:`MIN_EXTENT` and :data:`MAX_COORDINATE`.
+    """
+    if len(points) == 0:
+        return 1.0
+    extent = max(float(points[:, axis].max() - points[:, axis].min()) for axis in range(points.shape[1]))
+    return math.ldexp(1.0, -math.frexp(extent)[1]) if extent > 0.0 else 1.0
 
 
 def to_local_transform(transform, source_origin, target_origin) -> np.ndarray:

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._validate import as_faces, as_points, as_values, one_of, positive, positive_int
+from ._validate import as_faces, as_points, as_values, length_unit, one_of, positive, positive_int
 from ._threads import run_tasks, task_bounds
 from .neighbors import TASK_CENTERS, build_grid, kth_nearest_distances, locality_order
 from .walk import ball_ranges, range_buffers
@@ -316,7 +316,9 @@ def _fill_undefined(points, values, defined):
 
 def _vertex_normals(points, faces):
     """Area-weighted vertex normals (unit; zero for vertices with no face of positive area)."""
-    corners = points[faces]
+    # in the power-of-two unit of cchsal._validate.length_unit: the same bits, and no cross product of a
+    # cloud at 1e90 (or 1e-90) overflows (or underflows) on the way
+    corners = (points * length_unit(points))[faces]
     face_normal = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     normals = np.zeros_like(points)
     for c in range(3):
@@ -328,6 +330,9 @@ def _vertex_normals(points, faces):
 
 def _angle_defect(points, faces):
     n = len(points)
+    # angles and areas in the power-of-two unit of cchsal._validate.length_unit, K scaled back (exact)
+    unit = length_unit(points)
+    points = points * unit
     faces, corners, double_area, cot, angle = _face_geometry(points, faces)
     angle_sum = np.bincount(faces.ravel(), weights=angle.ravel(), minlength=n)
     area = _mixed_area(points, faces, corners, double_area, cot, angle)
@@ -335,11 +340,14 @@ def _angle_defect(points, faces):
     defined = area > 0
     curvature = np.zeros(n)
     curvature[defined] = (full_angle[defined] - angle_sum[defined]) / area[defined]
-    return _fill_undefined(points, curvature, defined)
+    return _fill_undefined(points, curvature * (unit * unit), defined)
 
 
 def _cotangent_mean(points, faces):
     n = len(points)
+    # in the power-of-two unit of cchsal._validate.length_unit, H scaled back (exact)
+    unit = length_unit(points)
+    points = points * unit
     normals = _vertex_normals(points, faces)
     faces, corners, double_area, cot, angle = _face_geometry(points, faces)
     area = _mixed_area(points, faces, corners, double_area, cot, angle)
@@ -356,7 +364,7 @@ def _cotangent_mean(points, faces):
     mean_normal[defined] = laplacian[defined] / (4.0 * area[defined, None])
     magnitude = np.linalg.norm(mean_normal, axis=1)
     sign = np.where(np.einsum("ij,ij->i", mean_normal, normals) < 0, -1.0, 1.0)
-    return _fill_undefined(points, sign * magnitude, defined)
+    return _fill_undefined(points, sign * magnitude * unit, defined)
 
 
 # --------------------------------------------------------------------------- quadric fit
@@ -644,7 +652,7 @@ def _fit_sums(bx, by, bz, bd, m, axes, ata, atz, cycles, keep):
 
 @njit(cache=True, nogil=True, no_cfunc_wrapper=True)
 def _quadric_ball(
-    start, stop, cx, cy, cz, orient, radii, index, min_points, max_fit, grid, max_ranges, out, counts,
+    start, stop, cx, cy, cz, orient, radii, index, min_points, max_fit, unit, grid, max_ranges, out, counts,
 ):
     """Fit centers ``start:stop``, each over its closed ball of radius ``radii[i]``: one walk
     over the grid's candidate ranges copies the ball's offsets into a buffer, and the
@@ -653,6 +661,12 @@ def _quadric_ball(
 
     Centers with fewer than ``min_points`` in their ball get ``counts < min_points`` and
     an untouched ``out`` row; the caller refits them over their nearest points.
+
+    The offsets enter the fit times ``unit``, a power of two (about 1 / the cloud's
+    extent), and K, H, k1, k2 are scaled back: exact operations, so the result is the same
+    bits as in the cloud's own units wherever those neither overflow nor underflow, while
+    the frame's products of three or four covariances (up to the 8th power of a length)
+    stay in range for a cloud of any size float64 can hold.
     """
     xs, ys, zs = grid.xs, grid.ys, grid.zs
     lo_buf, hi_buf = range_buffers(max_ranges)
@@ -691,9 +705,9 @@ def _quadric_ball(
             for j in range(np.uint64(lo_buf[t]), np.uint64(hi_buf[t])):
                 dx, dy, dz = xs[j] - px, ys[j] - py, zs[j] - pz
                 d2 = dx * dx + dy * dy + dz * dz
-                bx[slot] = dx
-                by[slot] = dy
-                bz[slot] = dz
+                bx[slot] = dx * unit
+                by[slot] = dy * unit
+                bz[slot] = dz * unit
                 bd[slot] = d2
                 slot += np.uint64(1) if d2 <= r2 else np.uint64(0)
         m = np.int64(slot)
@@ -722,6 +736,10 @@ def _quadric_ball(
                 axes[p, q] = frame[p, q] / scale
         _fit_sums(bx, by, bz, bd, m, axes, ata, atz, _THIN_CYCLES / r2, keep)
         _finish(ata, atz, scale, out[row], coef)
+        out[row, 0] *= unit * unit  # K is 1 / length^2, H, k1, k2 are 1 / length
+        out[row, 1] *= unit
+        out[row, 2] *= unit
+        out[row, 3] *= unit
 
 
 def _orientation(points, faces, normals):
@@ -767,7 +785,7 @@ def _ball_fit(points, centers, orient, radii, min_points):
     out = np.empty((count, 4))
     # the kernel writes each center's row in the order of `centers` (no scatter afterwards)
     arguments = (*located, orient, np.ascontiguousarray(radii[sequence]), sequence, min_points, MAX_FIT_POINTS,
-                 grid.kernel, max(span * span, grid.max_ranges()), out, counts)
+                 length_unit(points), grid.kernel, max(span * span, grid.max_ranges()), out, counts)
     run_tasks(_quadric_ball, *task_bounds(count, TASK_CENTERS), arguments)
     return out, counts
 

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from cchsal._validate import length_unit
+
 #: Rows of neighbor coordinates held at once by the chunked k-nearest-neighbor passes.
 CHUNK_ENTRIES = 1_000_000
 
@@ -17,7 +19,8 @@ def chunks(n: int, k: int):
 
 def vertex_normals(points, faces) -> np.ndarray:
     """Area-weighted vertex normals of a mesh (unit length; zero where a vertex has no face)."""
-    corners = points[faces]
+    # in the power-of-two unit of length_unit: the same bits, no overflow of the squared norms
+    corners = (points * length_unit(points))[faces]
     face_normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     normals = np.zeros_like(points)
     for c in range(3):

@@ -50,7 +50,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cchsal._validate import as_faces, as_points, as_rng, bbox_diagonal, local_frame, positive_int
+from cchsal._validate import as_faces, as_points, as_rng, bbox_diagonal, length_unit, local_frame, positive_int
 from cchsal.baselines._geometry import chunks, pca_normals, point_areas, vertex_normals
 
 __all__ = ["DEFAULT_NEIGHBORS", "default_clusters", "cluster_saliency", "fpfh"]
@@ -90,6 +90,10 @@ def default_clusters(n_points: int) -> int:
 #: Below this difference of ``|n_s . d|`` and ``|n_t . d|`` (unit vectors) the two ends of a
 #: pair are a tie for the choice of the source; ties are broken by point index.
 _SOURCE_TIE = 1e-9
+
+#: Length units (powers of two, :func:`cchsal._validate.length_unit`) within which a cloud is
+#: taken in its own units: extents from about 2^-100 to 2^100.
+_SAFE_UNITS = (2.0**-100, 2.0**100)
 
 
 def _darboux(ps, ns, pt, nt, source_index, target_index):
@@ -277,6 +281,13 @@ def cluster_saliency(points, faces=None, *, clusters: int | None = None, neighbo
 
 
     points, _ = local_frame(as_points(points, min_count=4))  # the k-means sums, exact for exact shifts
+    unit = length_unit(points)
+    if not _SAFE_UNITS[0] <= unit <= _SAFE_UNITS[1]:
+        # FPFH weighs each neighbor by 1 / its distance (Rusu et al. 2009, as PCL does), so the
+        # method depends on the unit of length; only a cloud whose extent float64 could not
+        # square and cube (the k-means sums: area x position) is brought to an extent of about
+        # 1, by a power of two (cchsal._validate.length_unit)
+        points = points * unit
     n = len(points)
     rng = as_rng(rng)
     count = default_clusters(n) if clusters is None else positive_int(clusters, "clusters", minimum=2)
