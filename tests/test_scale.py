@@ -97,3 +97,28 @@ def test_a_surface_below_the_smallest_extent_is_refused(cow, tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and str(source.name) in err and "rescale the data" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["tiny.npy"]
+
+
+def test_curvature_values_across_float64_s_whole_range_are_binned():
+    # a range wider than float64's largest value, and values far outside clipped bounds,
+    # give the bins of the same values halved, with no overflow warning (filterwarnings=error)
+    from cchsal.cch import quantize, quantize_with_bounds
+
+    values = np.array([-1.7e308, -1e308, -1.0, 0.0, 2.0, 1e308, 1.7e308])
+    np.testing.assert_array_equal(quantize(values, 10), quantize(values * 0.5, 10))
+    # (v + 1.7e308) / 3.4e308 x 10: 0, 2.06, 5 (1.7e308 - 1 rounds to 1.7e308), 5, 5, 7.9, 10 -> the last bin
+    np.testing.assert_array_equal(quantize(values, 10), [0, 2, 5, 5, 5, 7, 9])
+    clipped = quantize(values, 4, quantization="clipped", clip_percentiles=(20, 80))
+    assert clipped[[0, 1]].tolist() == [0, 0] and clipped[[5, 6]].tolist() == [3, 3] and (np.diff(clipped) >= 0).all()
+    assert quantize_with_bounds(np.array([-1.7e308, 1.7e308, 0.5]), 4, 0.0, 1.0).tolist() == [0, 3, 2]
+
+
+def test_saliency_of_curvatures_near_float64_s_limits(cow):
+    from cchsal.regional import regional_cch_saliency
+
+    points, _ = cow
+    signs = np.where(np.arange(len(points)) % 3 == 0, -1.0, 1.0)
+    k = signs * np.linspace(1e307, 1.7e308, len(points))
+    s = regional_cch_saliency(points, k)
+    np.testing.assert_array_equal(s, regional_cch_saliency(points, k * 0.5))
+    assert np.isfinite(s).all()

@@ -134,7 +134,12 @@ def quantize_with_bounds(curvature, bins: int, lo: float, hi: float) -> np.ndarr
     lo, hi = float(lo), float(hi)
     if not hi > lo:
         return np.zeros(g.shape[0], dtype=np.int64)
-    scaled = np.floor((g - lo) / (hi - lo) * bins)
+    if not np.isfinite(hi - lo):
+        # a range wider than float64's largest value (values near -1e308 and +1e308): the
+        # same ratio of halves, which are exact there
+        g, lo, hi = g * 0.5, lo * 0.5, hi * 0.5
+    with np.errstate(over="ignore"):  # a value far outside [lo, hi] (clipped) goes to +-inf: an end bin
+        scaled = np.floor((g - lo) / (hi - lo) * bins)
     return np.clip(scaled, 0, bins - 1).astype(np.int64)
 
 
