@@ -122,3 +122,19 @@ def test_saliency_of_curvatures_near_float64_s_limits(cow):
     s = regional_cch_saliency(points, k)
     np.testing.assert_array_equal(s, regional_cch_saliency(points, k * 0.5))
     assert np.isfinite(s).all()
+
+
+def test_gaussian_smooth_of_values_near_float64_s_largest(cow):
+    # the weighted mean of values near 1.7e308 is finite; halving every value halves it
+    # exactly (the fixed point follows the power of two)
+    import warnings
+
+    from cchsal.smooth import gaussian_smooth
+
+    points, _ = cow
+    values = np.linspace(1e307, 1.7e308, len(points))[np.random.default_rng(0).permutation(len(points))]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        smoothed = gaussian_smooth(points, values, 0.02)
+    np.testing.assert_array_equal(smoothed, 2.0 * gaussian_smooth(points, values * 0.5, 0.02))
+    assert np.isfinite(smoothed).all() and smoothed.max() <= values.max() and smoothed.min() >= values.min()

@@ -76,7 +76,7 @@ from numba import njit
 from cchsal._threads import run_tasks, task_bounds
 from cchsal._validate import as_points
 from cchsal.neighbors import build_grid, check_radius
-from cchsal.smooth import SMOOTH_CUTOFF, fixed_point_bits
+from cchsal.smooth import SMOOTH_CUTOFF, fixed_point_bits, fixed_point_mean
 from cchsal.walk import CHUNK, Grid, GridFields, ball_chunks, chunk_buffers, fixed_point_round, inside_chunk, weights_chunk
 
 __all__ = [
@@ -807,6 +807,6 @@ class SampledBalls:
                   weight_scale=math.ldexp(1.0, weight_bits), polynomial=polynomial)
         self.spread_levels = chosen
         own = values[self.order]
-        out = (own + np.ldexp(num.astype(np.float64), -value_bits)) / (1.0 + np.ldexp(den.astype(np.float64), -weight_bits))
+        out = fixed_point_mean(own, num, den, value_bits, weight_bits)
         return self._in_center_order(out)
 

@@ -26,7 +26,7 @@ from cchsal._validate import as_points, as_values, positive
 from cchsal.ball_sums import gaussian_ball_sums
 from cchsal.neighbors import RadiusGrid, build_grid
 
-__all__ = ["SMOOTH_CUTOFF", "center_positions", "count_bound_of", "fixed_point_bits", "gaussian_smooth"]
+__all__ = ["SMOOTH_CUTOFF", "center_positions", "count_bound_of", "fixed_point_bits", "fixed_point_mean", "gaussian_smooth"]
 
 #: Ball radius of :func:`gaussian_smooth` in units of sigma: the weight at 2 sigma is
 #: exp(-2) = 0.135, so the ball keeps the bulk of the Gaussian at a quarter of the pairs
@@ -81,6 +81,18 @@ def fixed_point_bits(value_bound, count_bound) -> int:
     exponent = math.frexp(value_bound)[1]
     count_bits = (count_bound - 1).bit_length()
     return min(_MAX_BITS, 61 - count_bits - exponent)
+
+
+def fixed_point_mean(own, num, den, value_bits: int, weight_bits: int) -> np.ndarray:
+    """``(own + num 2^-s) / (1 + den 2^-t)``: a center's value at weight 1 and its ball's
+    fixed-point Gaussian sums (``num`` at ``2^s``, ``den`` at ``2^t``), as one weighted mean.
+
+    Evaluated as ``((own 2^s + num) / (1 + den 2^-t)) 2^-s``: the same bits (a power of two
+    commutes with rounding), but the sum stays in the fixed point's range, so values near
+    float64's largest give their mean instead of overflowing on the way.
+    """
+    scaled = np.ldexp(own, value_bits) + num.astype(np.float64)
+    return np.ldexp(scaled / (1.0 + np.ldexp(den.astype(np.float64), -weight_bits)), -value_bits)
 
 
 def center_positions(grid: RadiusGrid, centers):
@@ -232,9 +244,7 @@ def gaussian_smooth(
     polynomial = bool(float(cutoff) <= SMOOTH_CUTOFF and np.isfinite(neg_inv2))
     num, den = gaussian_ball_sums(grid, np.ldexp(sorted_values, value_bits), neg_inv2, math.ldexp(1.0, weight_bits),
                                   polynomial, positions, every_point=centers is None, radius=radius)  # fmt: skip
-    smoothed = (sorted_values[positions] + np.ldexp(num.astype(np.float64), -value_bits)) / (
-        1.0 + np.ldexp(den.astype(np.float64), -weight_bits)
-    )
+    smoothed = fixed_point_mean(sorted_values[positions], num, den, value_bits, weight_bits)
     out = np.empty(positions.shape[0], dtype=np.float64)
     out[rows] = smoothed
     return out
