@@ -477,3 +477,26 @@ def test_default_pipeline_finds_the_bumps(kind):
     top = np.argsort(-saliency)[: len(points) // 10]
     assert on_bump[top].mean() > 0.75
     assert on_bump.mean() < 0.3
+
+
+@pytest.mark.parametrize("case", ["duplicated", "sparse_and_far"])
+def test_a_stray_point_or_coincident_points_keep_the_fit_bounded(case):
+    # the fit's grid is cut for the typical ball; the largest ball bounds its cell from
+    # below, so one far point (or a typical radius near 0) no longer asks for 1e300 rows
+    # (MemoryError), and the other points' curvature stays what it is without it
+    rng = np.random.default_rng(0)
+    u = rng.random((3000, 2))
+    surface = np.column_stack([u, 0.1 * np.sin(4 * u[:, 0])])
+    if case == "duplicated":
+        points = np.vstack([np.repeat(surface[:300], 10, axis=0), [[1e6, 0.0, 0.0]]])
+        kept = np.arange(3000)
+    else:
+        points = np.vstack([surface, rng.random((300, 3)) * 50, [[1e7, 1e7, 1e7]]])
+        kept = np.arange(3300)
+    assert np.isfinite(gaussian_curvature(points)).all()  # the default (its radius sees the stray point)
+    # with the neighborhood fixed, the stray point is in no one else's ball
+    options = {"neighbors": 20} if case == "duplicated" else {"radius": 0.05}
+    with_stray = gaussian_curvature(points, **options)
+    without = gaussian_curvature(points[kept], **options)
+    # the same balls; the sums of each fit may run in another order (rounding only)
+    np.testing.assert_allclose(with_stray[kept], without, rtol=1e-9, atol=1e-9 * np.abs(without).max())

@@ -68,6 +68,8 @@ _THIN_CYCLES = 1024.0
 #: The fit's row grid is built for this many times the ball radius: rows of side r
 #: (build_grid cuts rows of side radius / 2).
 _FIT_ROW_FACTOR = 2.0
+#: The largest ball of a fit scans at most about this many rows of the grid a side (_ball_fit).
+_MAX_ROW_SPAN = 64
 #: Relative ridge added to the normal equations (see _solve_spd6).
 _RIDGE = 1e-12
 
@@ -769,7 +771,12 @@ def _ball_fit(points, centers, orient, radii, min_points):
     # neighbor distance do not coarsen the grid for everyone. Rows of side r (not the
     # CCH's r / 2): 405 -> more candidates per ball but 13 -> 6 rows, 0.89x the kernel's
     # CPU on the 140k bunny (benchmarks/log/benchmarks.md).
-    grid = build_grid(points, _FIT_ROW_FACTOR * float(np.percentile(radii, 90)))
+    # A ball scans about (2 r / cell)^2 rows, so the largest one bounds the cell from below
+    # (_MAX_ROW_SPAN rows a side): with most points coincident (a typical radius near 0)
+    # or a stray point far from a sparse region, the typical ball alone asked for up to
+    # 1e300 rows (MemoryError).
+    typical = max(float(np.percentile(radii, 90)), float(radii.max()) / _MAX_ROW_SPAN)
+    grid = build_grid(points, _FIT_ROW_FACTOR * typical)
     span = int(np.ceil(2.0 * float(radii.max()) / grid.cell * (1.0 + 1e-9))) + 3
     if centers is None:
         # locality_order(grid, points) is the grid's own (row, x) sort
