@@ -154,3 +154,19 @@ def test_cli_register_help_has_example(capsys):
         main(["register", "--help"])
     assert exit_info.value.code == 0
     assert "cchsal register scan2.ply scan1.ply -o scan2-to-scan1.txt" in capsys.readouterr().out
+
+
+def test_coarse_register_prints_nothing_of_open3d_s(capfd):
+    # Open3D warns on stdout ("Too few correspondences after mutual filter") when few
+    # features match, here a cloud of almost only coincident points: it would pass --quiet
+    # and land in a piped output; the result's fitness is what tells
+    import warnings
+
+    rng = np.random.default_rng(0)
+    points = np.vstack([np.zeros((2970, 3)), rng.random((30, 3))])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # cchsal's own warnings about the field are not the point here
+        result = cchsal.coarse_register(points, points + 0.01)
+    out, err = capfd.readouterr()
+    assert out == "" and "Open3D" not in err
+    assert 0.0 <= result.fitness <= 1.0

@@ -545,9 +545,25 @@ def coarse_register(
         features.append(registration.compute_fpfh_feature(cloud, feature_search, indices.tolist()))
     distance = INLIER_DISTANCE_SPACINGS * spacing
     o3d.utility.random.seed(int(rng))
-    result = registration.registration_ransac_based_on_feature_matching(
-        _o3d_cloud(o3d, source[source_indices]),
-        _o3d_cloud(o3d, target[target_indices]),
+    # Open3D prints its warnings ("Too few correspondences ...") on stdout, past --quiet and
+    # into a piped output; what they say is in the result's fitness
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        result = _ransac(o3d, registration, source[source_indices], target[target_indices], features, distance,
+                         max_iterations)
+    return CoarseResult(
+        transform=from_local_transform(np.array(result.transformation, dtype=np.float64), source_origin, target_origin),
+        fitness=float(result.fitness),
+        inlier_rmse=float(result.inlier_rmse),
+        source_indices=source_indices,
+        target_indices=target_indices,
+    )
+
+
+def _ransac(o3d, registration, source, target, features, distance, max_iterations):
+    # Open3D's RANSAC on FPFH matches with the two correspondence checkers of its tutorial
+    return registration.registration_ransac_based_on_feature_matching(
+        _o3d_cloud(o3d, source),
+        _o3d_cloud(o3d, target),
         features[0],
         features[1],
         True,
@@ -559,13 +575,6 @@ def coarse_register(
             registration.CorrespondenceCheckerBasedOnDistance(distance),
         ],
         registration.RANSACConvergenceCriteria(max_iterations, RANSAC_CONFIDENCE),
-    )
-    return CoarseResult(
-        transform=from_local_transform(np.array(result.transformation, dtype=np.float64), source_origin, target_origin),
-        fitness=float(result.fitness),
-        inlier_rmse=float(result.inlier_rmse),
-        source_indices=source_indices,
-        target_indices=target_indices,
     )
 
 
