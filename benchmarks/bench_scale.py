@@ -188,6 +188,7 @@ def run_tiled(folder: Path, radius: float, curvature_mode: str, workers: int, ti
     result = saliency_file(
         folder / "points.npy", folder / "tiled_saliency.npy", curvature=curvature, radius=radius,
         tiles=tiles, scheduler=client, work_dir=folder, method=method,
+        **({"neighbors": "all"} if method == "cch" else {}),  # the single run is the exact regional CCH
     )
     wall = time.perf_counter() - t0
     driver_cpu = cpu_seconds() - c0

@@ -357,7 +357,7 @@ def test_missing_dask_is_a_clear_import_error(monkeypatch):
         tiled_cch(np.random.default_rng(0).random((10, 3)), np.zeros(10), radius=0.5, scheduler="processes")
     # the local default runs the tiles in threads here: no Dask needed
     points, curvature = np.random.default_rng(0).random((2000, 3)), np.random.default_rng(1).normal(size=2000)
-    result = tiled_cch(points, curvature, radius=0.2, tiles=2, n_workers=2)
+    result = tiled_cch(points, curvature, radius=0.2, tiles=2, n_workers=2, neighbors="all")
     assert np.array_equal(result.saliency, regional_cch_saliency(points, curvature, radius=0.2))
 
 

@@ -42,7 +42,8 @@ def sheet():
 def test_tiled_regional_equals_untiled(sheet, tiles, split, spread):
     points, curvature, histogram = sheet
     expected = regional_cch_saliency(points, curvature, radius=RADIUS, spread=spread)
-    result = tiled_cch(points, curvature, radius=RADIUS, tiles=tiles, split=split, spread=spread, scheduler="sync")
+    result = tiled_cch(points, curvature, radius=RADIUS, tiles=tiles, split=split, spread=spread, scheduler="sync",
+                       neighbors="all")
     assert result.method == "cch" and np.array_equal(result.histogram, histogram)
     # fixed-point integer sums with the whole cloud's bounds: bit for bit
     assert np.array_equal(result.saliency, expected)
@@ -51,7 +52,8 @@ def test_tiled_regional_equals_untiled(sheet, tiles, split, spread):
 def test_tiled_regional_clipped_and_radius_fraction(sheet):
     points, curvature, _ = sheet
     expected = regional_cch_saliency(points, curvature, quantization="clipped")  # default radius: 4 %
-    result = tiled_cch(points, curvature, radius_fraction=0.04, quantization="clipped", tiles=4, scheduler="sync")
+    result = tiled_cch(points, curvature, radius_fraction=0.04, quantization="clipped", tiles=4, scheduler="sync",
+                       neighbors="all")
     assert np.array_equal(result.saliency, expected)
     with pytest.raises(ValueError, match="radius or radius_fraction, not both"):
         tiled_cch(points, curvature, radius=0.1, radius_fraction=0.04, scheduler="sync")
@@ -119,3 +121,17 @@ def test_cross_saliency_sums_against_brute_force():
     k_all, h_all = self_saliency_sums(build_grid(union, 0.3), union_bins, histogram)
     k_a, h_a = self_saliency_sums(build_grid(a, 0.3), bins_a, histogram)
     assert np.array_equal(k_all[:400], k_a + ck) and np.array_equal(h_all[:400], h_a + ch)
+
+
+def test_tiled_default_is_the_in_memory_default(sheet):
+    # tiled_cch's default neighbors is the cch method's ("auto": sampled balls), as
+    # cchsal.saliency and `cchsal saliency --tiles`: the same bits for the same curvature
+    import cchsal
+
+    points, curvature, _ = sheet
+    result = tiled_cch(points, curvature, radius=RADIUS, tiles=5, scheduler="sync")
+    np.testing.assert_array_equal(result.saliency, cchsal.saliency(points, curvature=curvature, radius=RADIUS))
+    exact = regional_cch_saliency(points, curvature, radius=RADIUS)
+    assert not np.array_equal(result.saliency, exact)  # these balls are sampled: not the exact walk
+    with pytest.raises(ValueError, match="neighbors"):
+        tiled_cch(points, curvature, radius=RADIUS, method="cch-paper", neighbors="auto", scheduler="sync")

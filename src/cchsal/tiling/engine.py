@@ -235,7 +235,7 @@ def tiled_cch(
     out=None,
     progress: bool = False,
     sink=None,
-    neighbors="all",
+    neighbors=None,
     settings: CCHSettings | None = None,
 ) -> TiledResult:
     """CCH saliency computed tile by tile, out of core, optionally on a Dask cluster.
@@ -305,11 +305,13 @@ def tiled_cch(
         ``sink(source, saliency, chunk_size, lo, hi)`` receives S (a memory map in input
         order) with the :class:`PointSource` and its bounding box, to stream it into a
         file; the result's ``saliency`` is then None (:func:`saliency_file` uses it).
-    neighbors : "all", "auto" or int
+    neighbors : "all", "auto", int or None
         ``method="cch"``: sampled balls (:mod:`cchsal.ball_sampling`), the same bits as
         :func:`cchsal.regional.sampled_regional_cch_saliency` with the same
-        ``neighbors``; default ``"all"``, every pair, as
-        :func:`cchsal.regional.regional_cch_saliency`.
+        ``neighbors``; default (None) ``"auto"``, as the ``cch`` method of
+        :func:`cchsal.saliency` and ``cchsal saliency --tiles``
+        (:data:`cchsal.ball_sampling.AUTO_NEIGHBORS`); ``"all"`` reads every pair, as
+        :func:`cchsal.regional.regional_cch_saliency`. ``method="cch-paper"`` takes none.
     settings : CCHSettings, optional
         ``radius`` ... ``spread`` at once (:func:`cchsal.settings.resolve_cch_settings`;
         then leave them out). Default: resolved from them on the scan's sample of the
@@ -343,7 +345,7 @@ def tiled_cch(
     >>> from cchsal.regional import regional_cch_saliency
     >>> rng = np.random.default_rng(0)
     >>> points, curvature = rng.random((3000, 3)), rng.normal(size=3000)
-    >>> result = tiled_cch(points, curvature, radius=0.1, tiles=4, scheduler="sync")
+    >>> result = tiled_cch(points, curvature, radius=0.1, tiles=4, scheduler="sync", neighbors="all")
     >>> bool(np.array_equal(result.saliency, regional_cch_saliency(points, curvature, radius=0.1)))
     True
     >>> paper = tiled_cch(points, curvature, method="cch-paper", radius=0.1, tiles=4, scheduler="sync")
@@ -353,6 +355,8 @@ def tiled_cch(
     cch_options = dict(radius=radius, radius_fraction=radius_fraction, bins=bins, quantization=quantization,
                        clip_percentiles=clip_percentiles, spread=spread if method == "cch" else None)  # fmt: skip
     _check_options(curvature, cch_options, tiles, split, chunk_size, method)
+    if neighbors is None:  # the method's own: sampled balls for "cch", as cchsal.saliency and the CLI
+        neighbors = "auto" if method == "cch" else "all"
     if check_neighbors(neighbors) != "all":
         cch_options["neighbors"] = neighbors
     if settings is not None:
@@ -532,8 +536,11 @@ def _curvature_pass(run, src, scan, plan, curvature_all, chunk_size):
     (refits, global refits, the curvature's range)."""
     n, halo_width = run.n, run.halo_width
     band = band_guess(scan.sample, n, int(plan.size)) if plan.mode == "knn" else 0.0
-    # far beyond every ball in x, at the cloud's minimum y and z (see curvature_task)
-    anchor = (float(scan.hi[0] + 4.0 * (scan.diagonal + halo_width) + 1.0), float(scan.lo[1]), float(scan.lo[2]))
+    # far beyond every ball in x, at the cloud's minimum y and z (see curvature_task); in the
+    # cloud's own units (an absolute + 1 made a cloud of extent 1e-60 look 1 wide to the
+    # fit's power-of-two unit, whose frame then underflowed)
+    reach = 4.0 * (scan.diagonal + halo_width)
+    anchor = (float(scan.hi[0] + (reach if reach > 0.0 else 1.0)), float(scan.lo[1]), float(scan.lo[2]))
     fit = TileCurvature(
         mode=plan.mode, size=plan.size, refit_neighbors=plan.refit_neighbors, band=float(min(band, halo_width)),
         centroid=tuple(map(float, scan.centroid)), anchor=anchor,
