@@ -70,7 +70,7 @@ def test_compile_fills_the_cache_for_every_kernel_called_from_python(tmp_path):
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=1800)
     assert done.returncode == 0, done.stderr[-3000:]
     assert "compiling  saliency, mesh (cch, cch-paper)" in done.stdout
-    assert "compiling  tiled engine (cch, cch-paper)" in done.stdout
+    assert "compiling  tiled engine (cch sampled and exact, cch-paper)" in done.stdout
 
 
 def test_compile_is_a_command(capsys):

@@ -138,3 +138,18 @@ def test_gaussian_smooth_of_values_near_float64_s_largest(cow):
         smoothed = gaussian_smooth(points, values, 0.02)
     np.testing.assert_array_equal(smoothed, 2.0 * gaussian_smooth(points, values * 0.5, 0.02))
     assert np.isfinite(smoothed).all() and smoothed.max() <= values.max() and smoothed.min() >= values.min()
+
+
+def test_tiled_saliency_is_the_same_at_any_scale(cow):
+    # the tile's fits run with an anchor point far off in x; it was placed an absolute 1
+    # beyond the cloud, so below ~1e-60 the fit's unit saw an extent of 1 and its frame
+    # underflowed (ZeroDivisionError at 2^-200, K unrelated at 2^-300)
+    from cchsal.tiling import tiled_cch
+
+    points, _ = cow
+    expected = tiled_cch(points, "auto", tiles=3, scheduler="sync")
+    for exponent in (-300, 480):
+        s = 2.0**exponent
+        result = tiled_cch(points * s, "auto", tiles=3, scheduler="sync")
+        np.testing.assert_array_equal(result.saliency, expected.saliency, err_msg=f"2^{exponent}")
+        np.testing.assert_array_equal(result.curvature * s * s, expected.curvature, err_msg=f"2^{exponent}")

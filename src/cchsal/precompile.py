@@ -56,8 +56,10 @@ def _default_work(cow):
 def _other_work(cow):
     points, faces = cow.points, cow.faces
     yield "saliency, lee", lambda: saliency(cow, method="lee")
-    yield "tiled engine (cch, cch-paper)", lambda: [
-        tiled_cch(points, method=m, tiles=4, scheduler="threads") for m in ("cch", "cch-paper")
+    yield "tiled engine (cch sampled and exact, cch-paper)", lambda: [
+        tiled_cch(points, method="cch", tiles=4, scheduler="threads", neighbors="auto"),
+        tiled_cch(points, method="cch", tiles=4, scheduler="threads", neighbors="all"),  # the centers' sums kernel
+        tiled_cch(points, method="cch-paper", tiles=4, scheduler="threads"),
     ]
     yield "keypoints", lambda: keypoints(points, saliency=saliency(cow), faces=faces)
     yield "simplification", lambda: simplify(points, faces, target_faces=len(faces) // 2,
