@@ -209,3 +209,25 @@ def test_equal_values_whose_mean_rounds_are_still_constant():
     flat = np.full(5, 439804651110.678)
     truth = np.random.default_rng(0).random(5)
     assert math.isnan(correlation(flat, truth)) and math.isnan(nss(flat, truth))
+
+
+def test_coordinates_rounded_to_the_point_spacing_are_reported(tmp_path, capsys):
+    # a georeferenced scan stored in float32: at 5e6 float32 rounds to 0.5, far above a
+    # 2 cm spacing; the same points in float64, or near the origin, say nothing
+    from cchsal.cli import main
+    from cchsal.diagnostics import rounding_warnings
+
+    rng = np.random.default_rng(0)
+    u = rng.random((4000, 2))
+    local = np.column_stack([u, 0.05 * np.sin(6 * u[:, 0])])
+    utm = local + [5e6, 4e6, 100.0]
+    in_float32 = utm.astype(np.float32).astype(np.float64)
+    (message,) = rounding_warnings(in_float32)
+    assert "float32" in message and "nearby origin" in message
+    assert rounding_warnings(utm) == [] and rounding_warnings(local) == []
+    far = local * 1e-14 + 1.0  # float64 itself: its rounding at 1 is 2.2e-16
+    assert "float64" in rounding_warnings(far)[0]
+    source = tmp_path / "scan.npy"
+    np.save(source, in_float32)
+    assert main(["saliency", str(source), "-o", str(tmp_path / "s.npy"), "--quiet"]) == 0
+    assert "rounds them to 0.5" in capsys.readouterr().err

@@ -27,6 +27,11 @@ CROWDED_SHARE = 0.25
 #: Balls sampled to estimate ball occupancy (a share of 1,000 balls is known to about
 #: 1.6 % (one standard deviation), far finer than the thresholds need).
 BALL_SAMPLE = 1000
+#: Share of the point spacing above which the coordinates' rounding is reported. The cow
+#: moved out to where float64 rounds to 22 % of its spacing: saliency r = 0.975 against its
+#: exact coordinates (0.2 %: 0.992, the bins' own sensitivity); float32 at UTM coordinates
+#: (5e6) rounds to 0.5, 27 times a 2 cm spacing.
+ROUNDING_SHARE = 0.1
 #: Points of the random subsample that estimates the share of the cloud in a ball.
 SHARE_SAMPLE = 20_000
 
@@ -68,6 +73,16 @@ def shape_warnings(points, faces=None) -> list[str]:
     return messages
 
 
+def _nearest_sample(points, generator):
+    """BALL_SAMPLE random points and the distance of each to its nearest other point (the 2nd
+    nearest, itself first: cKDTree's to the bit, on the row grid of the default curvature
+    above 20,000 points; no tree over every point, which took 0.6 s of a 9 s default run at
+    1M points, 10x that at 10M)."""
+    n = len(points)
+    sample = points[generator.choice(n, size=min(BALL_SAMPLE, n), replace=False)]
+    return sample, kth_nearest_distances(sample, points, 2)
+
+
 def ball_warnings(points, radius, *, rng=0) -> list[str]:
     """Balls of ``radius`` that hold only their own point (a radius below the spacing), or a
     large share of all the points (a radius as large as the model's parts); sampled.
@@ -82,20 +97,20 @@ def ball_warnings(points, radius, *, rng=0) -> list[str]:
     -------
     list of str
     """
-    from scipy.spatial import cKDTree
-
     points = as_points(points)
     radius = check_radius(radius)
-    n = len(points)
-    if n < 2:
+    if len(points) < 2:
         return ["a single point: every ball holds only itself and saliency is zero"]
     generator = np.random.default_rng(rng)
-    sample = points[generator.choice(n, size=min(BALL_SAMPLE, n), replace=False)]
-    # A ball holds only its own point when the nearest other point is farther than r: the
-    # distance to the 2nd nearest point (cKDTree's to the bit, on the row grid of the
-    # default curvature above 20,000 points), exact, with no tree over every point (0.6 s
-    # of a 9 s default run at 1M points, 10x that at 10M).
-    lonely = float(np.mean(kth_nearest_distances(sample, points, 2) > radius))
+    return _ball_messages(points, radius, *_nearest_sample(points, generator), generator)
+
+
+def _ball_messages(points, radius, sample, nearest, generator) -> list[str]:
+    from scipy.spatial import cKDTree
+
+    n = len(points)
+    # a ball holds only its own point when the nearest other point is farther than r
+    lonely = float(np.mean(nearest > radius))
     if lonely >= LONELY_SHARE:
         return [
             f"{lonely:.0%} of the balls of radius {radius:.3g} hold only their own point: the radius is "
@@ -114,6 +129,47 @@ def ball_warnings(points, radius, *, rng=0) -> list[str]:
             "smaller radius, or each part on its own"
         ]
     return []
+
+
+def rounding_warnings(points, *, rng=0) -> list[str]:
+    """Coordinates rounded to a sizeable share of the point spacing: a scan far from the
+    origin (georeferenced) stored in float32, or one too far out for float64 itself.
+
+    The rounding is the spacing of float32 at the largest coordinate when every coordinate
+    is a float32 value (the file held float32), else float64's; the point spacing is the
+    median distance of sampled points to their nearest other point.
+
+    Parameters
+    ----------
+    points : (n, 3) float
+    rng : int or numpy.random.Generator
+
+    Returns
+    -------
+    list of str
+    """
+    points = as_points(points)
+    if len(points) < 2:
+        return []
+    return _rounding_messages(points, _nearest_sample(points, np.random.default_rng(rng))[1])
+
+
+def _rounding_messages(points, nearest) -> list[str]:
+    largest = float(np.max(np.abs(points)))
+    nearest = nearest[nearest > 0]
+    if largest == 0.0 or nearest.size == 0:
+        return []
+    single = bool(np.array_equal(points, points.astype(np.float32).astype(np.float64)))
+    resolution = float(np.spacing(np.float32(largest))) if single else float(np.spacing(largest))
+    spacing = float(np.median(nearest))
+    if resolution <= ROUNDING_SHARE * spacing:
+        return []
+    kind = "float32, the precision the points came in," if single else "float64"
+    return [
+        f"the coordinates reach {largest:.3g}, where {kind} rounds them to {resolution:.3g}: "
+        f"{resolution / spacing:.0%} of the point spacing ({spacing:.3g}), so the curvature and the saliency "
+        "see the rounding more than the surface; store the points relative to a nearby origin (in float64)"
+    ]
 
 
 def saliency_warnings(saliency, *, bins: int | None = None) -> list[str]:
@@ -162,9 +218,16 @@ def result_warnings(points, faces, result) -> list[str]:
     list of str
     """
     messages = shape_warnings(points, faces)
-    radius = getattr(result, "radius", None)
-    if radius is not None and radius > 0:
-        messages += ball_warnings(points, radius)
+    points = as_points(points)
+    if len(points) >= 2:
+        generator = np.random.default_rng(0)
+        sample, nearest = _nearest_sample(points, generator)  # once, for both
+        messages += _rounding_messages(points, nearest)
+        radius = getattr(result, "radius", None)
+        if radius is not None and radius > 0:
+            messages += _ball_messages(points, check_radius(radius), sample, nearest, generator)
+    elif getattr(result, "radius", None):
+        messages += ball_warnings(points, result.radius)  # a single point: its message
     if not messages or not any("saliency" in m for m in messages):
         messages += saliency_warnings(result.saliency, bins=getattr(result, "bins", None))
     return messages
