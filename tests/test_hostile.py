@@ -663,3 +663,26 @@ def test_a_worker_killed_mid_run_is_one_clear_error():
             executor.map(_die, [0])
     finally:
         executor.close()
+
+
+def test_an_interrupt_inside_an_import_s_class_definition_is_an_interrupt(tmp_path, monkeypatch, capsys):
+    # Ctrl-C that lands while a module defines a dataclass (scipy imports some lazily):
+    # Python wraps what __set_name__ raises in RuntimeError; that said "internal error"
+    # (exit 2, seen in CI with NUMBA_NUM_THREADS=4), now it is the interrupt (130)
+    import cchsal.cli.saliency as saliency_cli
+    from cchsal.cli import main
+
+    class Descriptor:
+        def __set_name__(self, owner, name):
+            raise KeyboardInterrupt
+
+    def interrupted_read(*args, **kwargs):
+        type("Lazy", (), {"field": Descriptor()})  # RuntimeError from KeyboardInterrupt
+        raise AssertionError("not reached")
+
+    monkeypatch.setattr(saliency_cli, "read_surface", interrupted_read)
+    source = tmp_path / "in.xyz"
+    source.write_text("0 0 0\n1 0 0\n0 1 0\n")
+    assert main(["saliency", str(source), "-o", str(tmp_path / "out.npy")]) == 130
+    err = capsys.readouterr().err
+    assert "internal error" not in err and err.startswith("cchsal: ")

@@ -93,6 +93,18 @@ def _leftover_warnings(ui):
         yield
 
 
+def _interrupt_behind(exc: BaseException):
+    """The KeyboardInterrupt (Ctrl-C, or a signal as cchsal._signals.Terminated) that caused
+    ``exc``, following its ``__cause__`` and ``__context__``; None if there is none."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return exc
+        seen.add(id(exc))
+        exc = exc.__cause__ if exc.__cause__ is not None else exc.__context__
+    return None
+
+
 def main(argv=None) -> int:
     """Run the CLI; returns the exit code (0 ok, 1 bad input, 2 internal error, 128 + n on signal n)."""
     parser = build_parser()
@@ -122,6 +134,12 @@ def main(argv=None) -> int:
         print(f"cchsal: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return EXIT_INPUT
     except Exception as exc:  # noqa: BLE001 - the CLI's last line of defence: no traceback
+        interrupt = _interrupt_behind(exc)
+        if interrupt is not None:
+            # a signal that landed in an import: Python wraps what __set_name__ raises (a
+            # dataclass being defined) in RuntimeError, which said "internal error" (exit 2)
+            print(f"cchsal: {interrupt or 'interrupted'}", file=sys.stderr)
+            return signal_exit_code(interrupt)
         if os.environ.get("CCHSAL_DEBUG"):
             raise
         print(
