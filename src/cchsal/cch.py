@@ -672,16 +672,11 @@ def partial_saliency(centers, center_bins, grid: RadiusGrid, neighbor_bins, hist
 
     Parameters
     ----------
-    centers : (c, 3) float
-    center_bins : (c,) int
-    grid : RadiusGrid
-    neighbor_bins : (m,) int
-        In the grid's input order.
+    centers, center_bins, grid, neighbor_bins, radius
+        As in :func:`partial_saliency_sums`.
     histogram : (k, k) int
         The *global* histogram H of eq. 1 (the sum of all tiles' partial histograms);
         eqs. 2–4 are applied to it here, exactly.
-    radius : float, optional
-        Defaults to the grid's radius.
 
     Returns
     -------
