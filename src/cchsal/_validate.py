@@ -40,18 +40,33 @@ MAX_COORDINATE = 1e150
 MIN_EXTENT = 1e-140
 
 
+def _axis_bounds(points: np.ndarray) -> tuple[list, list]:
+    # each column's minimum and maximum, column by column: a reduction over axis 0 of an
+    # (n, 3) array is much slower
+    columns = range(points.shape[1])
+    return [float(points[:, a].min()) for a in columns], [float(points[:, a].max()) for a in columns]
+
+
+def largest_extent(points: np.ndarray) -> float:
+    """The largest of the coordinate ranges ``max - min`` of an ``(n, d)`` array (0 when empty)."""
+    if points.size == 0:
+        return 0.0
+    lows, highs = _axis_bounds(points)
+    return max(high - low for low, high in zip(lows, highs))
+
+
 def check_magnitude(points: np.ndarray, name: str = "points") -> None:
     """Raise ``ValueError`` when coordinates are too large for squared distances in float64,
     or span too little for curvatures in float64 (all points equal is allowed)."""
     if points.size:
-        largest = float(np.max(np.abs(points)))
+        lows, highs = _axis_bounds(points)
+        largest = max(max(abs(v) for v in lows), max(abs(v) for v in highs))
         if largest > MAX_COORDINATE:
             raise ValueError(
                 f"{name} have coordinates up to {largest:.3g} in magnitude; squared distances "
                 f"overflow float64 beyond {MAX_COORDINATE:g}: rescale the data"
             )
-        # column by column: a reduction over axis 0 of an (n, 3) array is much slower
-        extent = max(float(points[:, axis].max() - points[:, axis].min()) for axis in range(points.shape[1]))
+        extent = max(high - low for low, high in zip(lows, highs))
         if 0.0 < extent < MIN_EXTENT:
             raise ValueError(
                 f"{name} span only {extent:.3g} (the largest coordinate range); curvatures (1 / length^2) "
@@ -204,9 +219,7 @@ def length_unit(points: np.ndarray) -> float:
     neither overflow nor underflow, and stays finite for any extent between
     :data:`MIN_EXTENT` and :data:`MAX_COORDINATE`.
     """
-    if len(points) == 0:
-        return 1.0
-    extent = max(float(points[:, axis].max() - points[:, axis].min()) for axis in range(points.shape[1]))
+    extent = largest_extent(points)
     return math.ldexp(1.0, -math.frexp(extent)[1]) if extent > 0.0 else 1.0
 
 

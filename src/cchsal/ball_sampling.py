@@ -505,6 +505,7 @@ def _sampled_kernel(
             found = np.int64(0)
             stopped = False
             row = hist[b_i] if mode == _HISTOGRAM else table[b_i]
+            step = np.int64(1) << level  # a histogram point stands for 2^L
             for t in range(n_chunks):
                 if mode == _SPREAD and not counting:
                     m = weights_chunk(grid, lo[t], hi[t], px, py, pz, r2, neg_inv2, polynomial, weights)
@@ -528,7 +529,6 @@ def _sampled_kernel(
                     continue
                 b = stacked_bins[lo[t]:hi[t]]
                 if mode == _HISTOGRAM:
-                    step = np.int64(1) << level
                     for q in range(m):
                         row[np.uint32(b[q])] += inside[q] * step
                 else:
@@ -537,7 +537,6 @@ def _sampled_kernel(
                         total += row[np.uint32(b[q])] * e
                         found += e
             if mode == _HISTOGRAM:
-                step = np.int64(1) << level
                 if self_in:
                     row[b_i] -= step
                 row[b_i] += 1

@@ -135,8 +135,8 @@ def rounding_warnings(points, *, rng=0) -> list[str]:
     """Coordinates rounded to a sizeable share of the point spacing: a scan far from the
     origin (georeferenced) stored in float32, or one too far out for float64 itself.
 
-    The rounding is the spacing of float32 at the largest coordinate when every coordinate
-    is a float32 value (the file held float32), else float64's; the point spacing is the
+    The rounding is the spacing of float32 at the largest coordinate when every sampled
+    coordinate is a float32 value (the file held float32), else float64's; the point spacing is the
     median distance of sampled points to their nearest other point.
 
     Parameters
@@ -151,15 +151,16 @@ def rounding_warnings(points, *, rng=0) -> list[str]:
     points = as_points(points)
     if len(points) < 2:
         return []
-    return _rounding_messages(points, _nearest_sample(points, np.random.default_rng(rng))[1])
+    return _rounding_messages(points, *_nearest_sample(points, np.random.default_rng(rng)))
 
 
-def _rounding_messages(points, nearest) -> list[str]:
-    largest = float(np.max(np.abs(points)))
+def _rounding_messages(points, sample, nearest) -> list[str]:
+    largest = max(abs(float(points.min())), abs(float(points.max())))  # no copy of the points
     nearest = nearest[nearest > 0]
     if largest == 0.0 or nearest.size == 0:
         return []
-    single = bool(np.array_equal(points, points.astype(np.float32).astype(np.float64)))
+    # the sampled points tell: a float64 coordinate that is a float32 value by chance is rare
+    single = bool(np.array_equal(sample, sample.astype(np.float32).astype(np.float64)))
     resolution = float(np.spacing(np.float32(largest))) if single else float(np.spacing(largest))
     spacing = float(np.median(nearest))
     if resolution <= ROUNDING_SHARE * spacing:
@@ -222,7 +223,7 @@ def result_warnings(points, faces, result) -> list[str]:
     if len(points) >= 2:
         generator = np.random.default_rng(0)
         sample, nearest = _nearest_sample(points, generator)  # once, for both
-        messages += _rounding_messages(points, nearest)
+        messages += _rounding_messages(points, sample, nearest)
         radius = getattr(result, "radius", None)
         if radius is not None and radius > 0:
             messages += _ball_messages(points, check_radius(radius), sample, nearest, generator)

@@ -31,7 +31,7 @@ import numpy as np
 from numba import njit
 
 from cchsal._threads import run_tasks, task_bounds
-from cchsal._validate import MAX_COORDINATE, as_points, positive, positive_int
+from cchsal._validate import MAX_COORDINATE, as_points, largest_extent, positive, positive_int
 from cchsal.walk import CHUNK, SLACK, Grid, GridFields, ball_chunks, ball_ranges, chunk_buffers, inside_chunk, squared_distance
 from cchsal.defaults import MAX_PAIRS
 
@@ -551,8 +551,7 @@ def kth_nearest_distances(centers, neighbors, k: int) -> np.ndarray:
     k = positive_int(k, "k")
     if k > m:
         raise ValueError(f"k must be at most the number of neighbors ({m}); got {k}")
-    # column by column: a reduction over axis 0 of the (m, 3) array is 15x slower
-    extent = max(float(neighbors[:, axis].max() - neighbors[:, axis].min()) for axis in range(3))
+    extent = largest_extent(neighbors)
     if extent == 0.0:
         return np.zeros(len(centers))  # every neighbor is the same point
     if m <= _TREE_POINTS:
